@@ -606,9 +606,11 @@ def _design_sas(plant: Plant, g: dict, k: dict, t: dict, blend: float, tau: floa
     zero at s = -a on the rate feedback).
 
     Two passes over the axes pick per axis, among the (sigma, a) of the grids whose SAS-only
-    loop is stable, the one with the smallest retention and then the smallest rate pole whose
-    loop keeps the margins and whose axis modes reach the damping target; failing that the
-    stable one with the best margins, failing that the least unstable.
+    loop is stable, the one with the smallest retention gain |K_att| and then the smallest rate
+    gain |K| whose loop keeps the margins and whose axis modes reach the damping target; failing
+    that the stable one with the best margins, failing that the least unstable. (Ordered by the
+    gains, not by the grid indices: a small lead on a large rate damper can be the larger
+    retention, and both gains are what the pilot feels and the actuators carry.)
     """
     dz, tg = t["design"], t["targets"]
     grid = list(dz["sas_rate_pole_grid_rad_s"])
@@ -631,7 +633,13 @@ def _design_sas(plant: Plant, g: dict, k: dict, t: dict, blend: float, tau: floa
                     cl, _, _, _ = closed_loop(plant, trial, k, blend, sas=True, scas=False)
                     st, mx = _stable_eigs(cl)
                     cands.append((a_lead, sigma, st, mx, trial))
-            stable = [c for c in cands if c[2]]
+            stable = sorted(
+                (c for c in cands if c[2]),
+                key=lambda c: (
+                    abs(c[4].get(_SAS_ATT_KEY.get(ax, ""), 0.0)),
+                    abs(c[4][_SAS_RATE_KEY[ax]]),
+                ),
+            )
             chosen, axis_ok, fallback = None, None, (-math.inf, None)
             for c in stable[:_SAS_MAX_CHECKED]:
                 r = assess(plant, c[4], k, blend, scas=False, margin_axes=(ax,))

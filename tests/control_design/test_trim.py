@@ -244,15 +244,12 @@ def test_hover_jacobians_match_central_differences_on_the_largest_entries(hover_
         assert all("_act" in n or n.startswith("power_") for n in rows), rows
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="hover trim sits on kinks of the piecewise-linear tables: the wake-immersed wing panels "
-    "meet the wake at alpha_W = -90 deg exactly, a Table 4-II breakpoint (CL slope -0.012/deg "
-    "below, -0.0245/deg above), and the free panels and fuselage at zero airspeed; jacfwd takes "
-    "one side's slope, central differences the mean: Xu -0.0132 vs -0.0232 1/s, Xq 0.051 vs 0.056, "
-    "Nr -0.023 vs -0.030 1/s, Lr 0.216 vs 0.201",
-)
 def test_hover_rigid_body_derivatives_match_central_differences(hover_linear):
+    """Hover sits on kinks: the wake-immersed wing panels meet the wake at alpha_W = -90 deg, a
+    Table 4-II breakpoint (CL slope -0.012/deg below, -0.0245/deg above), where the lookup's
+    derivative is the mean slope, as a central difference measures (one-sided: Xu -0.0132 or
+    -0.0331 1/s, mean -0.0232); and the free-stream flow angles are undefined at zero airspeed,
+    where the dynamic pressure and its derivative vanish."""
     a, _, _, _, _, (a_cd, _) = hover_linear
     errors = _row_errors(a, a_cd, range(6))  # u, v, w, p, q, r rows
     assert max(errors.values()) <= 1e-5, errors

@@ -147,6 +147,38 @@ def test_lookup_gradient_is_the_segment_slope():
         assert float(g(jnp.float64(2.0))) == pytest.approx(-2.0, rel=1e-12)
 
 
+def test_lookup_derivative_on_a_breakpoint_is_the_mean_slope():
+    """On a breakpoint the derivative is the mean of the two segment slopes (what a central
+    difference measures), also when the coordinate comes a rounding error off the breakpoint
+    and for a large table (the per-point slice path); off it, the segment slope; reverse mode
+    and the derivative with respect to the values agree with it."""
+    t = make_table([[0.0, 1.0, 3.0]], np.array([0.0, 1.0, 5.0]), dtype=np.float32)
+    d = jax.grad(lambda x: lookup(t, x))
+    assert float(d(jnp.float32(1.0))) == pytest.approx(1.5)
+    assert float(d(jnp.float32(1.0 + 1e-6))) == pytest.approx(1.5)  # within the tolerance
+    assert float(d(jnp.float32(1.01))) == pytest.approx(2.0)
+    assert float(d(jnp.float32(0.99))) == pytest.approx(1.0)
+    # Breakpoint reached through trigonometry, on a 3601-point axis (the wing table's layout).
+    with jax.enable_x64(True):
+        deg = np.linspace(-180.0, 180.0, 3601)
+        big = make_table(
+            [deg], np.maximum(deg, -90.0) * 2.0 - 90.0, scale=[math.pi / 180.0], dtype=np.float64
+        )
+        x = jnp.arctan2(-1.0, jnp.full(4, 1e-17))  # -pi/2 to within rounding
+        jac = jax.jacfwd(lambda a: lookup(big, a))(x)
+        slope = 2.0 * 180.0 / math.pi
+        np.testing.assert_allclose(np.diag(np.asarray(jac)), 0.5 * slope, rtol=1e-9)
+        _, pull = jax.vjp(lambda a: lookup(big, a), x)
+        np.testing.assert_allclose(np.asarray(pull(jnp.ones(4))[0]), 0.5 * slope, rtol=1e-9)
+    # Linear in the values: the value tangent is the interpolation of the value perturbation.
+    dv = jax.jvp(
+        lambda v: lookup(type(t)(x0=t.x0, inv_dx=t.inv_dx, values=v), jnp.float32(2.0)),
+        (t.values,),
+        (jnp.ones_like(t.values),),
+    )[1]
+    assert float(dv) == pytest.approx(1.0)
+
+
 def test_uniform_axis_finds_common_step():
     grid, exact = uniform_axis([0.0, 0.5, 2.0, 3.25])
     assert exact

@@ -8,6 +8,9 @@ from xv15gym.model.vec import norm3
 
 Array = jnp.ndarray
 
+# Regularises flow directions at zero speed. Dynamic pressures use |v|^2 without it, so that
+# free-stream loads vanish at zero airspeed with their derivatives (a hover trim is then
+# differentiable: the flow angles there are undefined, and any eps in q would weight them).
 _EPS = 1e-3
 
 

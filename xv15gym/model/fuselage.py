@@ -13,6 +13,7 @@ import jax.numpy as jnp
 from xv15gym.model.aero_common import flow_angles, lift_drag_force
 from xv15gym.model.params import Params
 from xv15gym.model.tables import lookup
+from xv15gym.model.vec import dot3
 
 Array = jnp.ndarray
 
@@ -24,7 +25,7 @@ def fuselage_loads(
     arm = p.fuselage_ref - cg
     v = v_air + jnp.cross(omega, arm)
     alpha, beta, speed = flow_angles(v)
-    q = 0.5 * rho * speed * speed
+    q = 0.5 * rho * dot3(v, v)
     fa = lookup(p.t_fus_alpha, alpha)  # L/q, D/q, M/q
     fb = lookup(p.t_fus_beta, jnp.abs(beta))  # L, D, M, Y, l, N per q
     fb0 = p.t_fus_beta.values[0]

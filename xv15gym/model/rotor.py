@@ -34,7 +34,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from xv15gym.model.params import RotorParams
-from xv15gym.model.vec import dot3
+from xv15gym.model.vec import atan2
 
 Array = jnp.ndarray
 
@@ -145,36 +145,42 @@ def rotor_derivatives(p: RotorParams, x: RotorState, u: RotorInput) -> RotorOutp
     cpsi = jnp.cos(u.psi)[:, None]  # (Npsi, 1)
     spsi = jnp.sin(u.psi)[:, None]
     r = p.r[None, :]  # (1, N) r/R
+    rr = r * R
     # Per-blade flap angle and rotating-frame flap rate.
     beta = b0 + b1c * cpsi + b1s * spsi
     beta_dot = db0 + (db1c + om * b1s) * cpsi + (db1s - om * b1c) * spsi
     cb, sb = jnp.cos(beta), jnp.sin(beta)
-    # Unit vectors of each blade: radial e_r, chordwise e_t (direction of motion), flap normal n.
-    e_r = jnp.stack([-cpsi, -spsi, jnp.zeros_like(cpsi)], axis=-1)  # (Npsi, 1, 3)
-    e_t = jnp.stack([spsi, -cpsi, jnp.zeros_like(cpsi)], axis=-1)
-    e_z = jnp.array([0.0, 0.0, 1.0], dtype=cpsi.dtype)
-    n = -sb[..., None] * e_r + cb[..., None] * e_z  # (Npsi, 1, 3)
-    s_dir = cb[..., None] * e_r + sb[..., None] * e_z
-    pos = (r * R)[..., None] * s_dir  # (Npsi, N, 3) element positions
-    # Velocity of each element relative to the air mass, excluding rotation (added below).
-    v_el = u.v_hub + jnp.cross(jnp.broadcast_to(u.w_hub, pos.shape), pos)
+    # Unit vectors of each blade (x, y, z components, each (Npsi, 1)): radial
+    # e_r = (-cos psi, -sin psi, 0), chordwise e_t = (sin psi, -cos psi, 0) (direction of
+    # motion), flap normal n = -sin(beta) e_r + cos(beta) e_z; the element at r lies at
+    # r R s with s = cos(beta) e_r + sin(beta) e_z. Its velocity relative to the air,
+    # v_hub + w_hub x r R s, projects onto e_t and n as v_hub.e_t + r R w_hub.n and
+    # v_hub.n - r R w_hub.e_t (s x e_t = n, s x n = -e_t), so the element velocities are
+    # blade quantities times r and no per-element vectors are formed.
+    vx, vy, vz = u.v_hub[0], u.v_hub[1], u.v_hub[2]
+    wx, wy, wz = u.w_hub[0], u.w_hub[1], u.w_hub[2]
+    n_x, n_y, n_z = sb * cpsi, sb * spsi, cb
+    v_t = vx * spsi - vy * cpsi
+    v_n = vx * n_x + vy * n_y + vz * n_z
+    w_n = wx * n_x + wy * n_y + wz * n_z
+    w_t = wx * spsi - wy * cpsi
     lam_i = l0 + r * (l1c * cpsi + l1s * spsi)  # (Npsi, N)
-    u_t = om * r * R * cb + dot3(v_el, e_t)
-    u_p = lam_i * om_r * cb + dot3(v_el, n) + r * R * beta_dot
+    u_t = om * rr * cb + v_t + rr * w_n
+    u_p = lam_i * om_r * cb + v_n + rr * (beta_dot - w_t)
     # Blade pitch: collective, twist, cyclic, delta3 (gimbal pitch-flap coupling, tilt only).
-    theta = (
-        u.theta0
-        + p.twist[None, :]
-        - u.a1 * cpsi
-        - u.b1 * spsi
-        - p.tan_delta3 * (b1c * cpsi + b1s * spsi)
-    )
-    phi = jnp.arctan2(u_p, u_t)
+    theta_b = u.theta0 - u.a1 * cpsi - u.b1 * spsi - p.tan_delta3 * (b1c * cpsi + b1s * spsi)
+    theta = theta_b + p.twist[None, :]  # (Npsi, N)
+    phi = atan2(u_p, u_t)
     alpha = theta - phi
     v2 = u_t * u_t + u_p * u_p
     vmag = jnp.sqrt(v2 + 1e-6)
-    # sin/cos of alpha = theta - phi from those of theta and the velocity components.
-    st, ct_ = jnp.sin(theta), jnp.cos(theta)
+    # sin/cos of theta by the angle sum of the blade's pitch and the station's twist (2 (Npsi + N)
+    # trigonometric calls instead of 2 Npsi N), then those of alpha = theta - phi from the
+    # velocity components.
+    sth, cth = jnp.sin(theta_b), jnp.cos(theta_b)
+    stw, ctw = jnp.sin(p.twist)[None, :], jnp.cos(p.twist)[None, :]
+    st = sth * ctw + cth * stw
+    ct_ = cth * ctw - sth * stw
     sin_a = (st * u_t - ct_ * u_p) / vmag
     cos_a = (ct_ * u_t + st * u_p) / vmag
     cl, cd = section_coefficients(alpha, sin_a, cos_a, vmag / u.sound_speed, p)
@@ -183,25 +189,24 @@ def rotor_derivatives(p: RotorParams, x: RotorState, u: RotorInput) -> RotorOutp
     drag = qc * cd
     f_n = (lift * u_t - drag * u_p) / vmag  # along n, per element (N)
     f_t = -(lift * u_p + drag * u_t) / vmag  # along e_t
+    # Radial sums per blade (one reduction), then the blade sums: hub force
+    # sum_b w_b (F_n n + F_t e_t), torque, the flap moment's multiblade projections and the
+    # thrust moments for the inflow (thrust element f_n cos beta).
     w = u.weight[:, None]
-    f_el = (f_n[..., None] * n + f_t[..., None] * e_t) * w[..., None]
-    # All rotor sums in one reduction (one kernel on the CPU): hub force, torque, the flap
-    # moment's multiblade projections and the thrust moments for the inflow.
-    rr = r * R
-    fn_w = w * rr * f_n
-    dt_el = f_el[..., 2]  # (Npsi, N)
+    rad = jnp.sum(jnp.stack([f_n, f_t, r * f_n, r * f_t]), axis=2)  # (4, Npsi)
+    fn_b, ft_b, rfn_b, rft_b = (rad[k][:, None] * w for k in range(4))  # (Npsi, 1) weighted
     sums = jnp.sum(
         jnp.stack(
             [
-                f_el[..., 0],
-                f_el[..., 1],
-                dt_el,
-                -w * rr * cb * f_t,
-                fn_w,
-                fn_w * cpsi,
-                fn_w * spsi,
-                dt_el * r * cpsi,
-                dt_el * r * spsi,
+                fn_b * n_x + ft_b * spsi,
+                fn_b * n_y - ft_b * cpsi,
+                fn_b * n_z,
+                -R * cb * rft_b,
+                R * rfn_b,
+                R * rfn_b * cpsi,
+                R * rfn_b * spsi,
+                cb * rfn_b * cpsi,
+                cb * rfn_b * spsi,
             ]
         ),
         axis=(1, 2),

@@ -52,6 +52,14 @@ def lookup(table: Table, *coords: Array) -> Array:
     axes are channels returned whole, so several quantities tabulated on the same grid cost one
     lookup.
 
+    Derivatives (``jax.jvp``, ``jacfwd``, ``vjp``): a piecewise-linear table has a kink at each
+    grid point; on one (to within a rounding error, ``_NODE_TOL``), the derivative with respect
+    to a coordinate is the mean of the slopes on either side (what a small symmetric
+    perturbation sees, and what a central difference measures) instead of the upper cell's
+    slope. A trim can sit exactly on a breakpoint: in hover the wake-immersed wing panels meet
+    the rotor wake at alpha_W = -90 deg. Off the grid points this is the ordinary derivative.
+    The table values are differentiable (linearly); the grid origin and step are not.
+
     Args:
         table: the table.
         *coords: one coordinate (array or scalar) per interpolated axis, in SI units.
@@ -63,6 +71,17 @@ def lookup(table: Table, *coords: Array) -> Array:
     ndim = len(coords)
     if ndim > vals.ndim or ndim != table.x0.shape[0]:
         raise ValueError(f"table has {table.x0.shape[0]} axes, got {len(coords)} coordinates")
+    coords = tuple(jnp.asarray(c, dtype=vals.dtype) for c in coords)
+    return _lookup(
+        vals, jax.lax.stop_gradient(table.x0), jax.lax.stop_gradient(table.inv_dx), *coords
+    )
+
+
+def _interp(vals, x0, inv_dx, coords, side: str = "floor") -> Array:
+    """Multilinear interpolation. ``side`` picks the cell of a coordinate: "floor" the one below
+    it (the lookup itself); for the derivative rule, "upper" / "lower" the cell above / below a
+    coordinate within ``_NODE_TOL`` grid steps of a grid point (elsewhere both are "floor")."""
+    ndim = len(coords)
     grid = vals.shape[:ndim]
     chan = vals.shape[ndim:]
     shape = jnp.broadcast_shapes(*(jnp.shape(c) for c in coords))
@@ -80,9 +99,14 @@ def lookup(table: Table, *coords: Array) -> Array:
             w = w * jnp.asarray(bits[:, axis] == 0, dtype=vals.dtype)
             cell.append(None)
             continue
-        cc = jnp.broadcast_to(jnp.asarray(c, dtype=vals.dtype), shape)
-        s = jnp.clip((cc - table.x0[axis]) * table.inv_dx[axis], 0.0, n - 1.0)
-        i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
+        cc = jnp.broadcast_to(c, shape)
+        s = jnp.clip((cc - x0[axis]) * inv_dx[axis], 0.0, n - 1.0)
+        i = jnp.floor(s)
+        if side != "floor":
+            node = jnp.round(s)
+            near = jnp.abs(s - node) <= _NODE_TOL[jnp.dtype(vals.dtype).itemsize]
+            i = jnp.where(near, node - 1.0 if side == "lower" else node, i)
+        i = jnp.clip(i.astype(jnp.int32), 0, n - 2)
         f = (s - i)[..., None]
         cell.append(i)
         base = base + i * strides[axis]
@@ -103,6 +127,35 @@ def lookup(table: Table, *coords: Array) -> Array:
         corners = jnp.take(flat, idx, axis=0, mode="clip")  # shape + (2^d,) + chan
     w = w.reshape(w.shape + (1,) * len(chan))
     return small_sum(w * corners, axis=len(shape))
+
+
+# A coordinate this close to a grid point (in grid steps, by dtype size in bytes) counts as on
+# it for the derivative: a breakpoint reached through trigonometry (alpha_W = -90 deg from an
+# arctan2) lands a rounding error to one side of it.
+_NODE_TOL = {2: 1e-2, 4: 1e-4, 8: 1e-9}
+
+
+@jax.custom_jvp
+def _lookup(vals, x0, inv_dx, *coords):
+    return _interp(vals, x0, inv_dx, coords)
+
+
+@_lookup.defjvp
+def _lookup_jvp(primals, tangents):
+    vals, x0, inv_dx, *coords = primals
+    d_vals, _, _, *d_coords = tangents
+
+    def upper(*c):
+        return _interp(vals, x0, inv_dx, c, side="upper")
+
+    def lower(*c):
+        return _interp(vals, x0, inv_dx, c, side="lower")
+
+    y, t_up = jax.jvp(upper, tuple(coords), tuple(d_coords))
+    _, t_lo = jax.jvp(lower, tuple(coords), tuple(d_coords))
+    # Linear in the values: the same interpolation weights applied to their tangent.
+    t_vals = _interp(d_vals, x0, inv_dx, tuple(coords))
+    return y, 0.5 * (t_up + t_lo) + t_vals
 
 
 # Lookups of at most this many query points in tables larger than this many bytes use

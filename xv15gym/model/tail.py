@@ -20,7 +20,7 @@ import jax.numpy as jnp
 from xv15gym.model.aero_common import flow_angles, lift_drag_force
 from xv15gym.model.params import Params
 from xv15gym.model.tables import lookup
-from xv15gym.model.vec import norm3, small_sum
+from xv15gym.model.vec import dot3, norm3, small_sum
 
 Array = jnp.ndarray
 
@@ -69,7 +69,7 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     q_conv = lookup(p.t_ht_q_conv, alpha_f, u.mast)
     wq = jnp.clip(u.mast / (jnp.pi / 6.0), 0.0, 1.0)
     q_ratio = (1.0 - wq) * q_heli + wq * q_conv
-    q_h = 0.5 * u.rho * sp_h * sp_h * q_ratio
+    q_h = 0.5 * u.rho * dot3(v_h, v_h) * q_ratio
     cl_h = lookup(p.t_ht_cl, alpha_h, u.elevator)
     cd_h = lookup(p.t_ht_cd, alpha_h)
     f_h = lift_drag_force(v_h, q_h * p.htail_area * cl_h, q_h * p.htail_area * cd_h)
@@ -81,7 +81,7 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
         arm = p.vtail_ac * jnp.stack([jnp.ones_like(side), side, jnp.ones_like(side)]) - u.cg
         v_v = u.v_air + jnp.cross(u.omega, arm)
         _, beta_v, sp_v = flow_angles(v_v)
-        q_v = 0.5 * u.rho * sp_v * sp_v
+        q_v = 0.5 * u.rho * dot3(v_v, v_v)
         beta_eff = beta_v * sw
         cy = lookup(p.t_vt_cy, beta_eff, u.rudder)
         cd = lookup(p.t_vt_cd, beta_eff)

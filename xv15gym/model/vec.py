@@ -41,3 +41,36 @@ def mat_vec(m: Array, v: Array) -> Array:
 def rows_mat(r: Array, m: Array) -> Array:
     """r @ m for a stack of row vectors r (..., n) and a matrix m (n, k)."""
     return small_sum(r[..., :, None] * m, axis=-2)
+
+
+# Single-precision arctangent on |t| <= tan(pi/8) (the minimax polynomial of Cephes' atanf,
+# S. L. Moshier; relative error about 1e-7, the precision of float32).
+_ATAN_F32 = (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1, -3.33329491539e-1)
+_TAN_PI_8 = 0.41421356237309503
+
+
+def atan2(y: Array, x: Array) -> Array:
+    """``jnp.arctan2`` for float64; for float32 the same function as elementwise arithmetic.
+
+    XLA on the CPU evaluates float32 ``atan2`` one element at a time (about 12 ns each,
+    measured here: a third of the blade-element rotor's cost); this form vectorises and fuses
+    with its neighbours. Octant reduction to |t| <= 1, then to |t| <= tan(pi/8) by
+    atan(t) = pi/4 + atan((t - 1)/(t + 1)). Agrees with ``jnp.arctan2`` in float32 to a few
+    units in the last place (tests/model/test_vec.py); returns 0 at the origin as it does.
+    """
+    if jnp.result_type(y, x) != jnp.float32:
+        return jnp.arctan2(y, x)
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    swap = ay > ax
+    num = jnp.where(swap, ax, ay)
+    den = jnp.where(swap, ay, ax)
+    t = num / jnp.where(den > 0.0, den, 1.0)  # in [0, 1]
+    big = t > _TAN_PI_8
+    t = jnp.where(big, (t - 1.0) / (t + 1.0), t)
+    z = t * t
+    c0, c1, c2, c3 = _ATAN_F32
+    a = (((c0 * z + c1) * z + c2) * z + c3) * z * t + t
+    a = jnp.where(big, a + 0.25 * jnp.pi, a)
+    a = jnp.where(swap, 0.5 * jnp.pi - a, a)
+    a = jnp.where(x < 0.0, jnp.pi - a, a)
+    return jnp.where(y < 0.0, -a, a)

@@ -65,7 +65,7 @@ def _panels(p: Params, u: WingInput, pos: Array, v_rel: Array, area: Array, side
     """
     speed = norm3(v_rel, _EPS2)
     alpha = safe_atan2(v_rel[:, 2], v_rel[:, 0])
-    q = 0.5 * u.rho * speed * speed
+    q = 0.5 * u.rho * dot3(v_rel, v_rel)
     coef = lookup(p.t_wing, alpha, u.mast, u.flap)  # (n, 2)
     cl = coef[:, 0] - side * lookup(p.t_wing_cl_da, u.flap) * da
     cd = coef[:, 1]
@@ -169,7 +169,7 @@ def wing_loads(p: Params, u: WingInput) -> WingOutput:
     f_p, m_p = jax.vmap(pylon)(u.hub, u.mast_axis)
     f_tot = f_tot + small_sum(f_p, axis=0)
     m_tot = m_tot + small_sum(m_p, axis=0)
-    q = 0.5 * u.rho * speed_w * speed_w
+    q = 0.5 * u.rho * dot3(u.v_air, u.v_air)
     # Wing-pylon pitching moment (Table 4-VIII) and dihedral effect (Tables 4-VI, 4-VII).
     cm = lookup(p.t_wing_cm, u.mast, u.flap)
     clb = lookup(p.t_wing_clbeta, u.mast, u.flap)
