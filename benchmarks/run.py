@@ -16,6 +16,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.flatten_util import ravel_pytree
 
 
 def _hover_state():
@@ -92,9 +93,22 @@ def run_benchmarks(quick: bool = False) -> dict:
     for _ in range(n):
         x, _info = f(x, key)
     jax.block_until_ready(x.vel_body)
+    wall_tree = time.perf_counter() - t0
+    # As a shell steps one aircraft: the state stays on the device as one flat vector (one
+    # buffer in and out per call; the State pytree costs a buffer per member and call, about
+    # 0.1-0.3 ms per step here), the outputs are not fetched.
+    flat, unravel = ravel_pytree(xn)
+    ff = jax.jit(lambda v, k: ravel_pytree(step(p, unravel(v), c32, env, k, cfg)[0])[0])
+    v = ff(flat, key)
+    jax.block_until_ready(v)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        v = ff(v, key)
+    jax.block_until_ready(v)
     wall = time.perf_counter() - t0
     res["single_step_us"] = 1e6 * wall / n
     res["single_realtime_factor"] = n * cfg.dt / wall
+    res["single_step_pytree_us"] = 1e6 * wall_tree / n
     res["physics_substeps_per_step"] = cfg.substeps
     # Batched: vmap over states, one jitted call per env step (state stays on the device).
     fb = jax.jit(jax.vmap(lambda x, k: step(p, x, c32, env, k, cfg)[0]))
