@@ -16,11 +16,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.linalg
 
 from control_design.trim import TrimCondition, sim_state
 from xv15gym.model import units as U
 from xv15gym.model.frames import dcm_ned_from_body, euler_from_quat
-from xv15gym.model.integrate import DIVERGENCE_REASONS, SimConfig, step
+from xv15gym.model.integrate import (
+    DIVERGENCE_REASONS,
+    SimConfig,
+    _flat_lawson_rk4,
+    _flat_rk4,
+    step,
+)
 from xv15gym.model.pytree import replace
 from xv15gym.model.types import Controls, calm_environment
 
@@ -292,3 +299,72 @@ def test_halving_the_physics_step_changes_a_collective_response_by_under_one_per
     assert abs(ma["climb"] - mb["climb"]) < 0.01 * abs(mb["climb"])
     assert float(a.rotor_speed) == pytest.approx(float(b.rotor_speed), rel=1e-3)
     np.testing.assert_allclose(np.asarray(a.beta), np.asarray(b.beta), rtol=0.01, atol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def descent_sim(trimmer):
+    """Helicopter-mode descent at 80 kt, flight path -6 deg (float32 state and controls): the
+    inflow's stiffest condition in the corridor sweep (-705 1/s, wake skew at its limit)."""
+    tr = trimmer.trim(
+        TrimCondition(
+            airspeed=80 * U.KT,
+            nacelle=math.radians(90),
+            flap=math.radians(40),
+            gamma=math.radians(-6.0),
+        )
+    )
+    assert tr.converged
+    return sim_state(tr, F32)
+
+
+def test_stiff_inflow_in_a_descent_is_integrated_accurately(
+    params32, descent_sim, jit_step, env, key
+):
+    """From the 80-kt descent trim (the airframe diverges slowly in pitch, about -10 deg in 2 s):
+    the default step (5 substeps of 4 ms) and 2 substeps (10 ms) stay within 0.05 deg of pitch
+    and 0.02 m/s of 20 substeps over 2 s (measured 0.003 deg, 1e-3 m/s). Plain RK4 at 4 ms is
+    beyond its stability limit here (3.9 ms) and was 3.2 deg and 2.1 m/s off."""
+    x0, c = descent_sim
+    fine, info = fly(jit_step, params32, x0, c, env, key, n=100, config=SimConfig(substeps=20))
+    assert not bool(info.diverged)
+    ref = motion(fine)
+    assert ref["theta"] < -5.0  # a real transient, not a trim hold
+    for cfg in (DEFAULT_CONFIG, SimConfig(substeps=2)):
+        x, info = fly(jit_step, params32, x0, c, env, key, n=100, config=cfg)
+        assert not bool(info.diverged)
+        assert abs(motion(x)["theta"] - ref["theta"]) < 0.05
+        assert np.max(np.abs(np.asarray(x.vel_body) - np.asarray(fine.vel_body))) < 0.02
+
+
+def test_lawson_step_is_exact_on_a_linear_inflow_and_plain_rk4_without_it():
+    """A stiff linear inflow lam' = b - A lam (eigenvalues -900 and -130, coupled; far beyond
+    RK4's stability at this step) with constant forcing is propagated exactly; with A = 0 the
+    step is classical RK4 on a nonlinear right-hand side."""
+    h = 0.01
+    lam_slice = slice(2, 8)
+    a1 = np.array([[600.0, 400.0, 0.0], [350.0, 430.0, 0.0], [0.0, 0.0, 50.0]])
+    a = np.stack([a1, 0.5 * a1])
+    b = np.array([[0.3, -0.1, 0.05], [0.1, 0.2, -0.3]])
+    x = jnp.asarray(np.r_[1.0, -2.0, np.linspace(0.1, 0.6, 6), 3.0, 0.5])
+
+    def f_lin(v):
+        lam = v[lam_slice].reshape(2, 3)
+        dl = jnp.asarray(b) - jnp.einsum("rij,rj->ri", jnp.asarray(a), lam)
+        return jnp.zeros_like(v).at[lam_slice].set(dl.reshape(-1)), jnp.asarray(a)
+
+    got = np.asarray(_flat_lawson_rk4(f_lin, x, h, lam_slice))
+    lam0 = np.asarray(x[lam_slice]).reshape(2, 3)
+    want = [
+        np.linalg.solve(a[r], b[r])
+        + scipy.linalg.expm(-h * a[r]) @ (lam0[r] - np.linalg.solve(a[r], b[r]))
+        for r in range(2)
+    ]
+    np.testing.assert_allclose(got[lam_slice].reshape(2, 3), want, rtol=1e-12, atol=1e-14)
+    np.testing.assert_array_equal(np.delete(got, np.r_[2:8]), np.delete(np.asarray(x), np.r_[2:8]))
+
+    def f_nl(v):
+        return jnp.sin(v) * v[::-1] - 0.3 * v
+
+    plain = np.asarray(_flat_rk4(f_nl, x, 0.05))
+    lawson = _flat_lawson_rk4(lambda v: (f_nl(v), jnp.zeros((2, 3, 3))), x, 0.05, lam_slice)
+    np.testing.assert_allclose(np.asarray(lawson), plain, rtol=1e-14, atol=1e-15)

@@ -73,6 +73,7 @@ class Outputs(NamedTuple):
     power_available: Array  # W per engine
     weight_on_wheels: Array
     gear_normal: Array  # (3,)
+    inflow_matrix: Array  # (2, 3, 3) 1/s, linear part of each rotor's inflow dynamics
 
 
 def _solve3(a: Array, b: Array) -> Array:
@@ -343,5 +344,6 @@ def derivatives(
         power_available=prop.power_available,
         weight_on_wheels=g.weight_on_wheels,
         gear_normal=g.normal,
+        inflow_matrix=rout.inflow_matrix,
     )
     return dx, out

@@ -1,13 +1,16 @@
 """Time integration: ``step(params, state, controls, env, key)`` advances one env step.
 
-Fixed-step classical RK4 over ``substeps`` physics steps inside one ``lax.scan`` (no Python loop
-under ``jit``). The default physics step, 0.02 s / 5 = 4 ms, is 1/25 of a rotor revolution at
-589 rpm and keeps omega*dt below 0.5 for the fastest flap mode (progressing gimbal mode near
-2/rev, about 125 rad/s), where RK4's amplitude error per cycle is below 0.1 %; the accuracy check
-is in tests/model/test_step.py (5 vs 10 substeps change a 1 s climb response by 1e-5). Measured
-from an 80-kt trim with a stick doublet and a thrust-lever step, 5 substeps stay within 3e-4 deg
-of pitch and 0.03 ft/min of climb rate of 10 substeps over 5 s, while 2 substeps (10 ms) diverge:
-the rotor states need the small step.
+Fixed-step RK4 over ``substeps`` physics steps inside one ``lax.scan`` (no Python loop under
+``jit``), in Lawson (integrating-factor) form for the rotors' inflow states: their stiff
+mass-flow term, -400 1/s in level helicopter-mode flight at 80 kt and -700 to -1,000 1/s in
+descents at 80-120 kt, is integrated exactly (``_flat_lawson_rk4``); classical RK4 would need
+steps below 2.6-3.9 ms there (at the former default of 4 ms it ran unstable in those descents and
+was 3 deg of pitch off after 2 s). What bounds the step then is the gimbal's progressing flap
+mode (-12 +- 118j 1/s) and the blades' 3/rev loads. The default physics step, 0.02 s / 5 = 4 ms,
+is 1/25 of a rotor revolution at 589 rpm; the accuracy checks are in tests/model/test_step.py
+(5 vs 10 substeps change a 1 s climb response by 1e-5; in the 80-kt descent 5 and 2 substeps stay
+within 0.003 deg of pitch and 1e-3 m/s of 20 substeps over 2 s, measured; 1 substep, 20 ms, is
+0.1-0.3 deg off).
 Controls, wind and turbulence are held over the env step; the Dryden filter advances once per
 env step. The quaternion is renormalised after the step.
 """
@@ -27,7 +30,7 @@ from xv15gym.model.frames import dcm_ned_from_body
 from xv15gym.model.params import Params
 from xv15gym.model.pytree import pytree_dataclass, replace, static_field
 from xv15gym.model.types import Controls, Environment, State
-from xv15gym.model.vec import mat_vec, norm3
+from xv15gym.model.vec import mat_vec, norm3, small_sum
 
 Array = jnp.ndarray
 
@@ -103,6 +106,134 @@ def _flat_rk4(f, x, h):
     return acc
 
 
+def _expm2(m: Array) -> Array:
+    """Matrix exponential of 2x2 matrices (..., 2, 2) in closed form: with s = tr/2 and
+    d = ((m00 - m11)/2)^2 + m01 m10, exp(m) = e^s [C I + S (m - s I)], C = cosh(sqrt d) and
+    S = sinh(sqrt d)/sqrt d (cos and sin for d < 0)."""
+    a, b = m[..., 0, 0], m[..., 0, 1]
+    c, d_ = m[..., 1, 0], m[..., 1, 1]
+    s = 0.5 * (a + d_)
+    disc = (0.5 * (a - d_)) ** 2 + b * c
+    q = jnp.sqrt(jnp.abs(disc))
+    small = q < 1e-4
+    qs = jnp.where(small, 1.0, q)
+    cosh_q, sinh_q = jnp.cosh(qs), jnp.sinh(qs) / qs
+    cos_q, sin_q = jnp.cos(qs), jnp.sin(qs) / qs
+    cc = jnp.where(small, 1.0 + 0.5 * disc, jnp.where(disc >= 0.0, cosh_q, cos_q))
+    ss = jnp.where(small, 1.0 + disc / 6.0, jnp.where(disc >= 0.0, sinh_q, sin_q))
+    e = jnp.exp(s)[..., None, None]
+    return e * jnp.stack(
+        [jnp.stack([cc + ss * (a - s), ss * b], -1), jnp.stack([ss * c, cc + ss * (d_ - s)], -1)],
+        -2,
+    )
+
+
+def _inflow_propagator(a: Array, tau) -> Array:
+    """exp(-tau A) for the rotors' inflow matrices A (2, 3, 3): the (lambda0, lambda1c) block in
+    closed form, lambda1s decoupled."""
+    blk = _expm2(-tau * a[:, :2, :2])
+    e22 = jnp.exp(-tau * a[:, 2, 2])
+    z = jnp.zeros_like(e22)
+    return jnp.concatenate(
+        [
+            jnp.concatenate([blk, z[:, None, None] * jnp.ones((1, 2, 1), a.dtype)], axis=2),
+            jnp.stack([z, z, e22], axis=-1)[:, None, :],
+        ],
+        axis=1,
+    )
+
+
+# Lawson RK4 stages: which propagator (0: identity, 1: exp(-A h/2), 2: exp(-A h)) acts on the
+# start value, on the previous stage's slope and on this stage's slope in the final sum.
+_LAWSON_START = (0, 1, 1, 2)
+_LAWSON_PREV = (0, 1, 0, 1)
+_LAWSON_FINAL = (2, 1, 1, 0)
+
+
+def _flat_lawson_rk4(f, x, h, lam_slice: slice):
+    """One Lawson (integrating-factor) RK4 step of x' = f(x) on a flat state vector whose
+    members ``lam_slice`` are the two rotors' inflow states (2 x 3).
+
+    ``f`` returns the derivative and the rotors' inflow matrices A (lam' = forcing - A lam, see
+    ``RotorOutput.inflow_matrix``). A and the quasi-steady inflow d = lam + A^-1 lam' are taken
+    at the step's start; the relaxation lam - d -> exp(-A t) (lam - d) is integrated exactly and
+    RK4 integrates the rest, lam' + A (lam - d), which vanishes at the start and at a steady
+    state (so a trim stays a fixed point, and a stiff mode's forced response is not left to
+    RK4's quadrature). Classical RK4 where A = 0. Why: the inflow's mass-flow term is the
+    model's stiffest part, -400 1/s in level helicopter-mode flight at 80 kt and -700 to
+    -1,000 1/s in descents at 80-120 kt (wake skew near its 75-deg limit), beyond plain RK4's
+    stability at 4 ms steps (2.79 / |lambda|); without it the fastest mode left is the gimbal's
+    progressing flap mode (-12 +- 118j 1/s). Lawson form: Hochbruck & Ostermann, Exponential
+    integrators, Acta Numerica 19 (2010), sec. 2.5.
+    """
+    nodes = jnp.asarray(_RK4_NODES, x.dtype)
+    weights = jnp.asarray(_RK4_WEIGHTS, x.dtype)
+    xs = (
+        nodes,
+        weights,
+        jnp.asarray(_LAWSON_START),
+        jnp.asarray(_LAWSON_PREV),
+        jnp.asarray(_LAWSON_FINAL),
+        jnp.arange(4),
+    )
+    lo, hi = lam_slice.start, lam_slice.stop
+    # The inflow states travel apart from the rest (no scatter into the flat vector per stage).
+    x_a, x_l, x_b = x[:lo], x[lo:hi].reshape(2, 3), x[hi:]
+
+    def apply(prop, lam):  # (2, 3, 3) @ (2, 3) as explicit sums (no dot kernel)
+        return small_sum(prop * lam[:, None, :], axis=-1)
+
+    def props(a):
+        eye = jnp.broadcast_to(jnp.eye(3, dtype=x.dtype), (2, 3, 3))
+        return jnp.stack([eye, _inflow_propagator(a, 0.5 * h), _inflow_propagator(a, h)])
+
+    def first(a, dl):
+        # Propagators of this A and the quasi-steady inflow d = lam + A^-1 lam' at the start
+        # (the (lambda0, lambda1c) block inverted in closed form).
+        # Where A is zero (plain RK4) d only needs to be finite: the shift then cancels.
+        det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+        det = jnp.where(det == 0.0, 1.0, det)
+        a22 = jnp.where(a[:, 2, 2] == 0.0, 1.0, a[:, 2, 2])
+        s0 = (a[:, 1, 1] * dl[:, 0] - a[:, 0, 1] * dl[:, 1]) / det
+        s1 = (a[:, 0, 0] * dl[:, 1] - a[:, 1, 0] * dl[:, 0]) / det
+        return a, props(a), x_l + jnp.stack([s0, s1, dl[:, 2] / a22], axis=-1)
+
+    def stage(carry, cw):
+        # A, its propagators and d come from the first stage (identities and d = lam before it).
+        acc, k_prev, a_frozen, pr, d = carry
+        c, w, i_start, i_prev, i_final, i = cw
+        ka, kl, kb = k_prev
+        y_l = d + apply(pr[i_start], x_l - d) + (c * h) * apply(pr[i_prev], kl)
+        y = jnp.concatenate([x_a + (c * h) * ka, y_l.reshape(-1), x_b + (c * h) * kb])
+        dy, a_new = f(y)
+        dl = dy[lo:hi].reshape(2, 3)
+        a_use, pr, d = jax.lax.cond(i == 0, lambda: first(a_new, dl), lambda: (a_frozen, pr, d))
+        k = (dy[:lo], dl + apply(a_use, y_l - d), dy[hi:])
+        acc = (
+            acc[0] + (w * h) * k[0],
+            acc[1] + (w * h) * apply(pr[i_final], k[1]),
+            acc[2] + (w * h) * k[2],
+        )
+        return (acc, k, a_use, pr, d), None
+
+    zero = (jnp.zeros_like(x_a), jnp.zeros_like(x_l), jnp.zeros_like(x_b))
+    a0 = jnp.zeros((2, 3, 3), x.dtype)
+    (acc, _, _, pr, d), _ = jax.lax.scan(stage, (zero, zero, a0, props(a0), x_l), xs)
+    lam = d + apply(pr[2], x_l - d) + acc[1]
+    return jnp.concatenate([x_a + acc[0], lam.reshape(-1), x_b + acc[2]])
+
+
+def _member_slice(tree, name: str) -> slice:
+    """Position of member ``name`` in ``ravel_pytree(tree)`` (leaves in ``tree_leaves`` order)."""
+    start = 0
+    for path, leaf in jax.tree_util.tree_leaves_with_path(tree):
+        n = int(jnp.size(leaf))
+        if jax.tree_util.keystr(path) == "." + name:
+            return slice(start, start + n)
+        start += n
+    raise KeyError(name)
+
+
 def step(
     params: Params,
     state: State,
@@ -148,12 +279,14 @@ def step(
     if _uniform_dtype(state):
         # Substeps on the flattened state (one carried buffer instead of one per member).
         flat, unravel = ravel_pytree(state)
+        lam_slice = _member_slice(state, "lam")
 
         def fv(v):
-            return ravel_pytree(f(unravel(v)))[0]
+            dx, out = derivatives(params, unravel(v), controls, env, gust)
+            return ravel_pytree(dx)[0], out.inflow_matrix
 
         def body(v, _):
-            return _flat_rk4(fv, v, h), None
+            return _flat_lawson_rk4(fv, v, h, lam_slice), None
 
         flat, _ = jax.lax.scan(body, flat, None, length=config.substeps)
         new = unravel(flat)

@@ -101,6 +101,9 @@ class RotorOutput(NamedTuple):
     mu: Array  # advance ratio (in-plane)
     lambda_total: Array  # total inflow ratio through the disc
     induced_velocity: Array  # lambda0 Omega R, m/s
+    # (3, 3) 1/s: lam_dot = (Omega / M) (C_T, C_c, C_s) - inflow_matrix @ lam, the inflow's linear
+    # (mass-flow) part with its coefficients at this state (the integrator treats it exactly).
+    inflow_matrix: Array
 
 
 def _wrap(a: Array) -> Array:
@@ -256,7 +259,16 @@ def rotor_derivatives(p: RotorParams, x: RotorState, u: RotorInput) -> RotorOutp
     inv_l_lam = jnp.stack([(l11 * l0 - l01 * l1c) / det, (-l10 * l0 + l00 * l1c) / det, l1s / l22])
     forcing = jnp.stack([ct, c_c, c_s])
     resid = forcing - inv_l_lam
-    lam_dot = om * resid / jnp.array([_M0, _M1, _M1], dtype=force.dtype)
+    rate = om / jnp.array([_M0, _M1, _M1], dtype=force.dtype)
+    lam_dot = rate * resid
+    zero = jnp.zeros_like(det)
+    inflow_matrix = rate[:, None] * jnp.stack(
+        [
+            jnp.stack([l11 / det, -l01 / det, zero]),
+            jnp.stack([-l10 / det, l00 / det, zero]),
+            jnp.stack([zero, zero, 1.0 / l22]),
+        ]
+    )
     return RotorOutput(
         force=force,
         moment=moment,
@@ -269,6 +281,7 @@ def rotor_derivatives(p: RotorParams, x: RotorState, u: RotorInput) -> RotorOutp
         mu=mu,
         lambda_total=lam_tot,
         induced_velocity=l0 * om_r,
+        inflow_matrix=inflow_matrix,
     )
 
 
