@@ -126,6 +126,29 @@ def run_benchmarks(quick: bool = False) -> dict:
         jax.block_until_ready(xb.vel_body)
         batched[str(nb)] = nb * reps / (time.perf_counter() - t0)
     res["batched_steps_per_s"] = batched
+    if not quick:
+        # The same with 2 physics substeps (10 ms), accurate in flight since the inflow is
+        # integrated exactly (see xv15gym/model/integrate.py); not the default yet.
+        cfg2 = SimConfig(substeps=2)
+        f2 = jax.jit(lambda v, k: ravel_pytree(step(p, unravel(v), c32, env, k, cfg2)[0])[0])
+        v = f2(flat, key)
+        jax.block_until_ready(v)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            v = f2(v, key)
+        jax.block_until_ready(v)
+        res["single_realtime_factor_2_substeps"] = n * cfg.dt / (time.perf_counter() - t0)
+        fb2 = jax.jit(jax.vmap(lambda x, k: step(p, x, c32, env, k, cfg2)[0]))
+        nb = 4096
+        xb = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (nb,) + a.shape), x32)
+        kb = jax.random.split(key, nb)
+        xb = fb2(xb, kb)
+        jax.block_until_ready(xb.vel_body)
+        t0 = time.perf_counter()
+        for _ in range(3):
+            xb = fb2(xb, kb)
+        jax.block_until_ready(xb.vel_body)
+        res["batched_steps_per_s_2_substeps"] = {str(nb): nb * 3 / (time.perf_counter() - t0)}
     try:
         from benchmarks.jsbsim_yardstick import jsbsim_realtime_factor
 
