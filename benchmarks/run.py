@@ -45,6 +45,41 @@ def _nominal_hover():
     return build(p, jnp.asarray(z), jnp.asarray(pv))
 
 
+def _flat_wall(p, x, c, env, key, cfg, n: int) -> float:
+    """Wall seconds for ``n`` steps of one aircraft as a shell steps it: the state stays on the
+    device as one flat vector (one buffer in and out per call; the State pytree costs a buffer
+    per member and call, about 0.1-0.3 ms per step here), the outputs are not fetched."""
+    from xv15gym.model.integrate import step
+
+    flat, unravel = ravel_pytree(x)
+    f = jax.jit(lambda v, k: ravel_pytree(step(p, unravel(v), c, env, k, cfg)[0])[0])
+    v = f(flat, key)
+    jax.block_until_ready(v)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        v = f(v, key)
+    jax.block_until_ready(v)
+    return time.perf_counter() - t0
+
+
+def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
+    """Env-steps per second of ``nb`` aircraft vmapped in one jitted call per env step (the
+    state stays on the device)."""
+    from xv15gym.model.integrate import step
+
+    fb = jax.jit(jax.vmap(lambda x, k: step(p, x, c, env, k, cfg)[0]))
+    xb = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (nb,) + a.shape), x)
+    kb = jax.random.split(key, nb)
+    xb = fb(xb, kb)
+    jax.block_until_ready(xb.vel_body)
+    reps = max(3, int((20 if quick else 60) * 64 / max(nb, 64)))
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        xb = fb(xb, kb)
+    jax.block_until_ready(xb.vel_body)
+    return nb * reps / (time.perf_counter() - t0)
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     from xv15gym.model.integrate import SimConfig, step
     from xv15gym.model.params import load_params
@@ -94,61 +129,24 @@ def run_benchmarks(quick: bool = False) -> dict:
         x, _info = f(x, key)
     jax.block_until_ready(x.vel_body)
     wall_tree = time.perf_counter() - t0
-    # As a shell steps one aircraft: the state stays on the device as one flat vector (one
-    # buffer in and out per call; the State pytree costs a buffer per member and call, about
-    # 0.1-0.3 ms per step here), the outputs are not fetched.
-    flat, unravel = ravel_pytree(xn)
-    ff = jax.jit(lambda v, k: ravel_pytree(step(p, unravel(v), c32, env, k, cfg)[0])[0])
-    v = ff(flat, key)
-    jax.block_until_ready(v)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        v = ff(v, key)
-    jax.block_until_ready(v)
-    wall = time.perf_counter() - t0
+    wall = _flat_wall(p, xn, c32, env, key, cfg, n)
     res["single_step_us"] = 1e6 * wall / n
     res["single_realtime_factor"] = n * cfg.dt / wall
     res["single_step_pytree_us"] = 1e6 * wall_tree / n
     res["physics_substeps_per_step"] = cfg.substeps
-    # Batched: vmap over states, one jitted call per env step (state stays on the device).
-    fb = jax.jit(jax.vmap(lambda x, k: step(p, x, c32, env, k, cfg)[0]))
-    batched = {}
     sizes = [256] if quick else [1, 64, 1024, 4096]
-    for nb in sizes:
-        xb = jax.tree_util.tree_map(lambda a, nb=nb: jnp.broadcast_to(a, (nb,) + a.shape), x32)
-        kb = jax.random.split(key, nb)
-        xb = fb(xb, kb)
-        jax.block_until_ready(xb.vel_body)
-        reps = max(3, int((20 if quick else 60) * 64 / max(nb, 64)))
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            xb = fb(xb, kb)
-        jax.block_until_ready(xb.vel_body)
-        batched[str(nb)] = nb * reps / (time.perf_counter() - t0)
-    res["batched_steps_per_s"] = batched
+    res["batched_steps_per_s"] = {
+        str(nb): _batched_rate(p, x32, c32, env, key, cfg, nb, quick) for nb in sizes
+    }
     if not quick:
         # The same with 2 physics substeps (10 ms), accurate in flight since the inflow is
         # integrated exactly (see xv15gym/model/integrate.py); not the default yet.
         cfg2 = SimConfig(substeps=2)
-        f2 = jax.jit(lambda v, k: ravel_pytree(step(p, unravel(v), c32, env, k, cfg2)[0])[0])
-        v = f2(flat, key)
-        jax.block_until_ready(v)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            v = f2(v, key)
-        jax.block_until_ready(v)
-        res["single_realtime_factor_2_substeps"] = n * cfg.dt / (time.perf_counter() - t0)
-        fb2 = jax.jit(jax.vmap(lambda x, k: step(p, x, c32, env, k, cfg2)[0]))
-        nb = 4096
-        xb = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (nb,) + a.shape), x32)
-        kb = jax.random.split(key, nb)
-        xb = fb2(xb, kb)
-        jax.block_until_ready(xb.vel_body)
-        t0 = time.perf_counter()
-        for _ in range(3):
-            xb = fb2(xb, kb)
-        jax.block_until_ready(xb.vel_body)
-        res["batched_steps_per_s_2_substeps"] = {str(nb): nb * 3 / (time.perf_counter() - t0)}
+        wall = _flat_wall(p, xn, c32, env, key, cfg2, n)
+        res["single_realtime_factor_2_substeps"] = n * cfg.dt / wall
+        res["batched_steps_per_s_2_substeps"] = {
+            "4096": _batched_rate(p, x32, c32, env, key, cfg2, 4096, quick)
+        }
     try:
         from benchmarks.jsbsim_yardstick import jsbsim_realtime_factor
 
