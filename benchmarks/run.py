@@ -46,7 +46,8 @@ def _nominal_hover():
 
 
 def _flat_wall(p, x, c, env, key, cfg, n: int, kernels: dict | None = None) -> float:
-    """Wall seconds for ``n`` steps of one aircraft as a shell steps it: the state stays on the
+    """Wall seconds for ``n`` steps of one aircraft as a shell steps it (the median of five
+    blocks, scaled to ``n``): the state stays on the
     device as one flat vector (one buffer in and out per call; the State pytree costs a buffer
     per member and call, about 0.1-0.3 ms per step here), the outputs are not fetched.
     ``kernels``, if given, receives the kernel counts of that compiled step
@@ -62,11 +63,16 @@ def _flat_wall(p, x, c, env, key, cfg, n: int, kernels: dict | None = None) -> f
         kernels.update(kernel_counts(compiled.as_text()))
     v = f(flat, key)
     jax.block_until_ready(v)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        v = f(v, key)
-    jax.block_until_ready(v)
-    return time.perf_counter() - t0
+    # Five blocks of n / 5 steps, the median block scaled to n: a burst of load from elsewhere
+    # on a shared machine moves one block, not the figure.
+    blocks = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(max(1, n // 5)):
+            v = f(v, key)
+        jax.block_until_ready(v)
+        blocks.append(time.perf_counter() - t0)
+    return sorted(blocks)[2] * n / max(1, n // 5)
 
 
 def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
@@ -87,11 +93,75 @@ def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
     return nb * reps / (time.perf_counter() - t0)
 
 
+def _one_core_figures(quick: bool) -> dict:
+    """Single-instance figures measured in a fresh process with JAX's runtime on one core
+    (``--single-one-core``); {"error": ...} if that process fails."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "benchmarks.run", "--single-one-core"]
+    try:
+        out = subprocess.run(
+            cmd + (["--quick"] if quick else []),
+            capture_output=True,
+            text=True,
+            timeout=600,
+            check=True,
+        )
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    except (OSError, subprocess.SubprocessError, ValueError, IndexError) as exc:
+        tail = getattr(exc, "stderr", None) or ""
+        return {"error": f"{type(exc).__name__}: {exc} {tail[-400:]}".strip()}
+
+
+def single_one_core(quick: bool = False) -> dict:
+    """The single-instance step timings with JAX's runtime on one core (xv15gym/runtime.py):
+    the default step through the flat state, and (not quick) through the State pytree and on
+    the real blades. Must run before anything else in the process uses JAX. The state is the
+    untrimmed hover guess (no CasADi compile here): a step costs the same from any state."""
+    from xv15gym.runtime import one_core_runtime
+
+    cpu = one_core_runtime()
+    from xv15gym.model.integrate import REAL_BLADES, SimConfig, step
+    from xv15gym.model.params import load_params
+    from xv15gym.model.types import calm_environment
+
+    x32, c32 = _nominal_hover()
+    p = load_params(dtype=jnp.float32)
+    env = calm_environment()
+    key = jax.random.PRNGKey(0)
+    cfg = SimConfig()
+    n = 200 if quick else 1000
+    res: dict = {
+        "runtime": "default (one_core_runtime not available)"
+        if cpu is None
+        else f"one core (CPU {cpu}, xv15gym.runtime.one_core_runtime)"
+    }
+    res["single_step_us"] = 1e6 * _flat_wall(p, x32, c32, env, key, cfg, n) / n
+    if quick:  # a compile less (7 s on one core): the pytree path is timed in full runs only
+        res["single_step_pytree_us"] = None
+        return res
+    f = jax.jit(lambda x, k: step(p, x, c32, env, k, cfg))
+    x, _ = f(x32, key)
+    jax.block_until_ready(x.vel_body)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        x, _info = f(x, key)
+    jax.block_until_ready(x.vel_body)
+    res["single_step_pytree_us"] = 1e6 * (time.perf_counter() - t0) / n
+    wall = _flat_wall(p, x32, c32, env, key, REAL_BLADES, n)
+    res["single_realtime_factor_real_blades"] = n * cfg.dt / wall
+    return res
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     from xv15gym.model.integrate import REAL_BLADES, SimConfig, step
     from xv15gym.model.params import load_params
     from xv15gym.model.types import calm_environment
 
+    # First, before this process starts its own JAX runtime (whose idle pool workers would
+    # share the cores with the other process).
+    one = _one_core_figures(quick)
     res: dict = {
         "device": str(jax.devices()[0]),
         "jax": jax.__version__,
@@ -130,17 +200,21 @@ def run_benchmarks(quick: bool = False) -> dict:
     jax.block_until_ready(xn.vel_body)
     res["compile_s"] = time.perf_counter() - t0
     n = 200 if quick else 1000
-    x = xn
-    t0 = time.perf_counter()
-    for _ in range(n):
-        x, _info = f(x, key)
-    jax.block_until_ready(x.vel_body)
-    wall_tree = time.perf_counter() - t0
     kernels: dict = {}
     wall = _flat_wall(p, xn, c32, env, key, cfg, n, kernels)
-    res["single_step_us"] = 1e6 * wall / n
-    res["single_realtime_factor"] = n * cfg.dt / wall
-    res["single_step_pytree_us"] = 1e6 * wall_tree / n
+    # The single-instance figures come from a second process whose JAX runtime runs on one
+    # core, as a shell stepping one aircraft should run it (xv15gym/runtime.py); this process
+    # keeps the default runtime (one pool worker per core) for the batched runs, and its own
+    # single-instance figure is reported beside the other for comparison.
+    shared_us = 1e6 * wall / n
+    res["single_runtime"] = one.get("runtime", "default (one pool worker per core)")
+    res["single_step_us"] = one.get("single_step_us", shared_us)
+    res["single_realtime_factor"] = cfg.dt / (1e-6 * res["single_step_us"])
+    res["single_step_pytree_us"] = one.get("single_step_pytree_us")
+    res["single_step_us_default_runtime"] = shared_us
+    res["single_realtime_factor_default_runtime"] = n * cfg.dt / wall
+    if "error" in one:
+        res["single_one_core_error"] = one["error"]
     res["physics_substeps_per_step"] = cfg.substeps
     res["rotor_azimuths"] = cfg.rotor_azimuths
     # XLA kernel launches per single-instance step and kernels in its program: exact counts
@@ -157,7 +231,10 @@ def run_benchmarks(quick: bool = False) -> dict:
         # xv15gym/model/integrate.py).
         kernels_rb: dict = {}
         wall = _flat_wall(p, xn, c32, env, key, REAL_BLADES, n, kernels_rb)
-        res["single_realtime_factor_real_blades"] = n * cfg.dt / wall
+        res["single_realtime_factor_real_blades"] = one.get(
+            "single_realtime_factor_real_blades", n * cfg.dt / wall
+        )
+        res["single_realtime_factor_real_blades_default_runtime"] = n * cfg.dt / wall
         res["xla_launches_per_step_real_blades"] = kernels_rb["launches_per_call"]
         res["batched_steps_per_s_real_blades"] = {
             "4096": _batched_rate(p, x32, c32, env, key, REAL_BLADES, 4096, quick)
@@ -174,8 +251,16 @@ def run_benchmarks(quick: bool = False) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument(
+        "--single-one-core",
+        action="store_true",
+        help="only the single-instance timings, JAX's runtime on one core (one JSON line)",
+    )
     args = ap.parse_args()
-    print(json.dumps(run_benchmarks(args.quick), indent=1))
+    if args.single_one_core:
+        print(json.dumps(single_one_core(args.quick)))
+    else:
+        print(json.dumps(run_benchmarks(args.quick), indent=1))
 
 
 if __name__ == "__main__":

@@ -324,3 +324,16 @@ def test_dryden_step_handles_standstill_and_huge_steps(step_jit):
     new_state, _ = step_jit(state, jax.random.key(5), 0.0, 50.0, 100.0, 20.0)
     for got, want in zip(new_state, state, strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-6)
+
+
+def test_dryden_table_interpolation_is_jnp_interp_without_its_search_loop():
+    """The Dryden scales' short-table interpolation gives jnp.interp's numbers bit for bit, on
+    and between the breakpoints and beyond both ends, in one comparison instead of a loop."""
+    xp = jnp.asarray(atm._POE_ALTITUDE_FT, jnp.float32)
+    fp = jnp.asarray(atm._POE_SIGMA_FTPS[1], jnp.float32)
+    x = jnp.concatenate([xp, 0.5 * (xp[1:] + xp[:-1]), jnp.asarray([-1e3, 0.0, 1e6], jnp.float32)])
+    x = jnp.concatenate([x, jnp.nextafter(xp, xp + 1.0), jnp.nextafter(xp, xp - 1.0)])
+    ours = jax.jit(jax.vmap(lambda v: atm._interp(v, xp, fp)))(x)
+    np.testing.assert_array_equal(np.asarray(ours), np.asarray(jnp.interp(x, xp, fp)))
+    hlo = jax.jit(lambda v: atm._interp(v, xp, fp)).lower(x[0]).compile().as_text()
+    assert " while(" not in hlo

@@ -37,6 +37,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike, DTypeLike
 
+from xv15gym.model import rng
+
 # --- ISA defining constants: ISO 2533:1975 / U.S. Standard Atmosphere 1976, Part 1.
 R_AIR_JKGK = 287.05287  # specific gas constant of dry air, J/(kg K)
 G0_MPS2 = 9.80665  # standard gravity, m/s^2
@@ -286,14 +288,14 @@ def dryden_scales(altitude_m: ArrayLike, w20_mps: ArrayLike) -> tuple[jax.Array,
     altitude_table_ft = jnp.asarray(_POE_ALTITUDE_FT, dtype)
     sigma_levels = jnp.stack(
         [
-            jnp.interp(h_ft, altitude_table_ft, jnp.asarray(row * _FT_M, dtype))
+            _interp(h_ft, altitude_table_ft, jnp.asarray(row * _FT_M, dtype))
             for row in _POE_SIGMA_FTPS
         ]
     )
     w20_levels = jnp.asarray(_W20_LEVELS_KT * _KT_MPS, dtype)
     sigma_high = jnp.where(
         w20 <= w20_levels[-1],
-        jnp.interp(
+        _interp(
             w20,
             jnp.concatenate([jnp.zeros((1,), dtype), w20_levels]),
             jnp.concatenate([jnp.zeros((1,), dtype), sigma_levels]),
@@ -310,6 +312,21 @@ def dryden_scales(altitude_m: ArrayLike, w20_mps: ArrayLike) -> tuple[jax.Array,
         jnp.stack([sigma_u, sigma_u, sigma_w]),
         jnp.stack([length_u, length_u, length_w]),
     )
+
+
+def _interp(x: jax.Array, xp: jax.Array, fp: jax.Array) -> jax.Array:
+    """``jnp.interp(x, xp, fp)`` for a short table, the same arithmetic with the interval found
+    by comparing against every breakpoint: ``jnp.interp``'s binary search is a loop of about
+    20 kernel launches on the CPU, a comparison of a few points is one (the Dryden scales are
+    looked up once per env step)."""
+    i = jnp.clip(jnp.searchsorted(xp, x, side="right", method="compare_all"), 1, xp.shape[0] - 1)
+    df = fp[i] - fp[i - 1]
+    dx = xp[i] - xp[i - 1]
+    delta = x - xp[i - 1]
+    dx0 = jnp.abs(dx) <= np.spacing(np.finfo(xp.dtype).eps)
+    f = jnp.where(dx0, fp[i - 1], fp[i - 1] + (delta / jnp.where(dx0, 1, dx)) * df)
+    f = jnp.where(x < xp[0], fp[0], f)
+    return jnp.where(x > xp[-1], fp[-1], f)
 
 
 def dryden_initial(dtype: DTypeLike | None = None) -> DrydenState:
@@ -336,7 +353,7 @@ def dryden_stationary(key: jax.Array, dtype: DTypeLike | None = None) -> DrydenS
     Returns:
         DrydenState with independent N(0, 1) entries.
     """
-    z = jax.random.normal(key, (5,), dtype)
+    z = rng.normal(key, 5, dtype)
     return DrydenState(u=z[0], v=z[1:3], w=z[3:5])
 
 
@@ -421,7 +438,7 @@ def dryden_step(
     sigma, length = dryden_scales(jnp.asarray(altitude_m, dtype), jnp.asarray(w20_mps, dtype))
     speed = jnp.maximum(jnp.asarray(airspeed_mps, dtype), _V_FLOOR_MPS)
     delta = jnp.asarray(dt_s, dtype) * speed / length
-    noise = jax.random.normal(key, (5,), dtype)
+    noise = rng.normal(key, 5, dtype)
     new_state = DrydenState(
         u=_first_order_step(state.u, delta[0], noise[0]),
         v=_second_order_step(state.v, delta[1], noise[1:3]),

@@ -1,0 +1,118 @@
+"""JAX's CPU runtime for a process that steps one aircraft call by call: its threads on one core.
+
+Why: one env step of one aircraft is about a thousand XLA kernels of a few hundred nanoseconds
+each (``benchmarks/kernels.py``). XLA:CPU runs the independent kernels of a program concurrently
+on its thread pool, one worker per core, and on a program this small the hand-offs between cores
+cost more than the kernels. Measured on the 2-core development machine (jax 0.10.2, the default
+step, state kept on the device, interleaved runs): 175-220 us per step with the default runtime,
+118-133 us with its threads on one core, the whole process pinned (``taskset -c 0``) or only the
+runtime (this module). Batched runs are the other way round: at N = 1024-4096 aircraft the
+parallel kernels use both cores, 46,000-64,000 steps/s with the default runtime against
+35,000-37,000 on one core, and XLA's compiler works on the same threads (the step compiles in
+about 7 s on one core against 5 s). So a process that steps one aircraft at a time (a Gymnasium
+env, a piloted loop, the single-instance benchmark) calls :func:`one_core_runtime` first; a
+batched run or a process dominated by compiles (trims, the gain design) keeps the default.
+
+How: the pool's size and the placement of the runtime's threads follow the CPU affinity of the
+thread that creates JAX's backends; XLA has no option for it. :func:`one_core_runtime` creates
+them while the calling thread is restricted to one CPU and then gives the calling thread its
+former CPUs back: the runtime's threads (one pool worker and the client's dispatch threads) stay
+on that core, the rest of the process (Python, numpy, other threads started later) does not.
+Linux only (``os.sched_setaffinity``); elsewhere it leaves the runtime as it is and says so.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from pathlib import Path
+
+# Set to 0 to leave JAX's runtime as it is wherever one_core_runtime() is called.
+ENV_VAR = "XV15_ONE_CORE"
+
+
+def _current_cpu() -> int | None:
+    """The CPU the calling thread runs on now (field 39 of /proc/thread-self/stat), or None."""
+    try:
+        stat = Path("/proc/thread-self/stat").read_text()
+    except OSError:
+        return None
+    # The command name (field 2) is in parentheses and may hold spaces: split after it.
+    fields = stat[stat.rfind(")") + 2 :].split()
+    try:
+        return int(fields[36])
+    except (IndexError, ValueError):
+        return None
+
+
+def runtime_threads_on(cpu: int) -> bool:
+    """Whether JAX's CPU pool workers (threads named ``tf_XLAEigen``) all run on ``cpu`` only."""
+    found = False
+    for task in Path("/proc/self/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+            if not name.startswith("tf_XLAEigen"):
+                continue
+            if os.sched_getaffinity(int(task.name)) != {cpu}:
+                return False
+        except (OSError, ValueError):
+            continue
+        found = True
+    return found
+
+
+def one_core_runtime(cpu: int | None = None) -> int | None:
+    """Create JAX's backends with the CPU runtime's threads on one core (module notes).
+
+    Call it before anything in the process uses JAX (creates an array, compiles, lists
+    devices); importing ``jax`` or ``xv15gym`` is fine. It is meant for CPU runs of one aircraft
+    stepped call by call; batched runs are faster without it.
+
+    Args:
+        cpu: the core; by default the one the calling thread runs on now (where the scheduler
+            found room), which keeps several such processes apart.
+
+    Returns:
+        The core the runtime runs on, or None where nothing was done: ``XV15_ONE_CORE=0``, a
+        platform without ``os.sched_setaffinity``, JAX's backends already created (a warning
+        says so), or a core outside the process's CPUs (ValueError).
+    """
+    if os.environ.get(ENV_VAR, "1") == "0":
+        return None
+    if not (hasattr(os, "sched_setaffinity") and sys.platform.startswith("linux")):
+        warnings.warn(
+            "one_core_runtime: CPU affinity is not available on this platform; JAX's runtime "
+            "is left as it is",
+            stacklevel=2,
+        )
+        return None
+    import jax
+    from jax._src import xla_bridge  # backends_are_initialized has no public equivalent
+
+    if xla_bridge.backends_are_initialized():
+        warnings.warn(
+            "one_core_runtime: JAX's backends already exist (something used JAX before it), so "
+            "its runtime threads stay where they are; call it at the start of the process",
+            stacklevel=2,
+        )
+        return None
+    allowed = os.sched_getaffinity(0)
+    if cpu is None:
+        cpu = _current_cpu()
+        if cpu not in allowed:
+            cpu = min(allowed)
+    elif cpu not in allowed:
+        raise ValueError(f"one_core_runtime: CPU {cpu} is not one of this process's {allowed}")
+    os.sched_setaffinity(0, {cpu})
+    try:
+        jax.devices()
+    finally:
+        os.sched_setaffinity(0, allowed)
+    if jax.default_backend() != "cpu":
+        warnings.warn(
+            f"one_core_runtime: JAX runs on {jax.default_backend()}, not the CPU; its CPU "
+            f"runtime threads are on CPU {cpu}",
+            stacklevel=2,
+        )
+    return cpu
