@@ -45,22 +45,24 @@ def _nominal_hover():
     return build(p, jnp.asarray(z), jnp.asarray(pv))
 
 
-def _flat_wall(p, x, c, env, key, cfg, n: int, kernels: dict | None = None) -> float:
+def _flat_wall(p, x, c, env, key, cfg, n: int, info: dict | None = None) -> float:
     """Wall seconds for ``n`` steps of one aircraft as a shell steps it (the median of five
     blocks, scaled to ``n``): the state stays on the
     device as one flat vector (one buffer in and out per call; the State pytree costs a buffer
     per member and call, about 0.1-0.3 ms per step here), the outputs are not fetched.
-    ``kernels``, if given, receives the kernel counts of that compiled step
-    (``benchmarks.kernels``)."""
+    ``info``, if given, receives the compile time of that step (``compile_s``) and the kernel
+    counts of its program (``benchmarks.kernels``)."""
     from benchmarks.kernels import kernel_counts
     from xv15gym.model.integrate import step
 
     flat, unravel = ravel_pytree(x)
     f = jax.jit(lambda v, k: ravel_pytree(step(p, unravel(v), c, env, k, cfg)[0])[0])
     # Compiled ahead so that its program text can be read; the call below reuses it.
+    t0 = time.perf_counter()
     compiled = f.lower(flat, key).compile()
-    if kernels is not None:
-        kernels.update(kernel_counts(compiled.as_text()))
+    if info is not None:
+        info["compile_s"] = time.perf_counter() - t0
+        info.update(kernel_counts(compiled.as_text()))
     v = f(flat, key)
     jax.block_until_ready(v)
     # Five blocks of n / 5 steps, the median block scaled to n: a burst of load from elsewhere
@@ -93,25 +95,51 @@ def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
     return nb * reps / (time.perf_counter() - t0)
 
 
+def _pytree_wall(p, x, c, env, key, cfg, n: int) -> float:
+    """Wall seconds for ``n`` steps through the ``State`` pytree (a buffer per member per call)."""
+    from xv15gym.model.integrate import step
+
+    f = jax.jit(lambda x, k: step(p, x, c, env, k, cfg)[0])
+    x = f(x, key)
+    jax.block_until_ready(x.vel_body)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        x = f(x, key)
+    jax.block_until_ready(x.vel_body)
+    return time.perf_counter() - t0
+
+
 def _one_core_figures(quick: bool) -> dict:
     """Single-instance figures measured in a fresh process with JAX's runtime on one core
     (``--single-one-core``); {"error": ...} if that process fails."""
     import subprocess
     import sys
+    from pathlib import Path
 
     cmd = [sys.executable, "-m", "benchmarks.run", "--single-one-core"]
+    # From the folder that holds this package, so that ``-m`` finds this benchmarks package
+    # and not one of the caller's working directory.
+    root = Path(__file__).resolve().parent.parent
     try:
         out = subprocess.run(
             cmd + (["--quick"] if quick else []),
             capture_output=True,
             text=True,
             timeout=600,
-            check=True,
+            cwd=root,
         )
-        return json.loads(out.stdout.strip().splitlines()[-1])
-    except (OSError, subprocess.SubprocessError, ValueError, IndexError) as exc:
-        tail = getattr(exc, "stderr", None) or ""
-        return {"error": f"{type(exc).__name__}: {exc} {tail[-400:]}".strip()}
+    except (OSError, subprocess.SubprocessError) as exc:
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    lines = out.stdout.strip().splitlines()
+    try:
+        if out.returncode != 0 or not lines:
+            raise ValueError("no result")
+        return json.loads(lines[-1])
+    except ValueError:
+        return {
+            "error": f"exit code {out.returncode}; stdout: {out.stdout[-300:]!r}; "
+            f"stderr: {out.stderr[-600:]!r}"
+        }
 
 
 def single_one_core(quick: bool = False) -> dict:
@@ -122,7 +150,7 @@ def single_one_core(quick: bool = False) -> dict:
     from xv15gym.runtime import one_core_runtime
 
     cpu = one_core_runtime()
-    from xv15gym.model.integrate import REAL_BLADES, SimConfig, step
+    from xv15gym.model.integrate import REAL_BLADES, SimConfig
     from xv15gym.model.params import load_params
     from xv15gym.model.types import calm_environment
 
@@ -141,21 +169,14 @@ def single_one_core(quick: bool = False) -> dict:
     if quick:  # a compile less (7 s on one core): the pytree path is timed in full runs only
         res["single_step_pytree_us"] = None
         return res
-    f = jax.jit(lambda x, k: step(p, x, c32, env, k, cfg))
-    x, _ = f(x32, key)
-    jax.block_until_ready(x.vel_body)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        x, _info = f(x, key)
-    jax.block_until_ready(x.vel_body)
-    res["single_step_pytree_us"] = 1e6 * (time.perf_counter() - t0) / n
+    res["single_step_pytree_us"] = 1e6 * _pytree_wall(p, x32, c32, env, key, cfg, n) / n
     wall = _flat_wall(p, x32, c32, env, key, REAL_BLADES, n)
     res["single_realtime_factor_real_blades"] = n * cfg.dt / wall
     return res
 
 
 def run_benchmarks(quick: bool = False) -> dict:
-    from xv15gym.model.integrate import REAL_BLADES, SimConfig, step
+    from xv15gym.model.integrate import REAL_BLADES, SimConfig
     from xv15gym.model.params import load_params
     from xv15gym.model.types import calm_environment
 
@@ -193,34 +214,34 @@ def run_benchmarks(quick: bool = False) -> dict:
     p = load_params(dtype=jnp.float32)
     env = calm_environment()
     cfg = SimConfig()
-    f = jax.jit(lambda x, k: step(p, x, c32, env, k, cfg))
     key = jax.random.PRNGKey(0)
-    t0 = time.perf_counter()
-    xn, _ = f(x32, key)
-    jax.block_until_ready(xn.vel_body)
-    res["compile_s"] = time.perf_counter() - t0
     n = 200 if quick else 1000
-    kernels: dict = {}
-    wall = _flat_wall(p, xn, c32, env, key, cfg, n, kernels)
+    info: dict = {}
+    wall = _flat_wall(p, x32, c32, env, key, cfg, n, info)
+    # The compile of the step as shells compile it (state in and out as one flat vector).
+    res["compile_s"] = info["compile_s"]
     # The single-instance figures come from a second process whose JAX runtime runs on one
     # core, as a shell stepping one aircraft should run it (xv15gym/runtime.py); this process
     # keeps the default runtime (one pool worker per core) for the batched runs, and its own
     # single-instance figure is reported beside the other for comparison.
     shared_us = 1e6 * wall / n
+    if "error" in one:
+        import sys
+
+        print(f"benchmarks: the one-core run failed, {one['error']}", file=sys.stderr)
+        res["single_one_core_error"] = one["error"]
     res["single_runtime"] = one.get("runtime", "default (one pool worker per core)")
     res["single_step_us"] = one.get("single_step_us", shared_us)
     res["single_realtime_factor"] = cfg.dt / (1e-6 * res["single_step_us"])
     res["single_step_pytree_us"] = one.get("single_step_pytree_us")
     res["single_step_us_default_runtime"] = shared_us
     res["single_realtime_factor_default_runtime"] = n * cfg.dt / wall
-    if "error" in one:
-        res["single_one_core_error"] = one["error"]
     res["physics_substeps_per_step"] = cfg.substeps
     res["rotor_azimuths"] = cfg.rotor_azimuths
     # XLA kernel launches per single-instance step and kernels in its program: exact counts
     # (wall-clock figures here wander by some 30 %), see benchmarks/kernels.py.
-    res["xla_launches_per_step"] = kernels["launches_per_call"]
-    res["xla_kernels_in_step_program"] = kernels["kernels_in_program"]
+    res["xla_launches_per_step"] = info["launches_per_call"]
+    res["xla_kernels_in_step_program"] = info["kernels_in_program"]
     sizes = [256] if quick else [1, 64, 1024, 4096]
     res["batched_steps_per_s"] = {
         str(nb): _batched_rate(p, x32, c32, env, key, cfg, nb, quick) for nb in sizes
@@ -230,7 +251,7 @@ def run_benchmarks(quick: bool = False) -> dict:
         # former default, 8 model evaluations per env step instead of 4; see
         # xv15gym/model/integrate.py).
         kernels_rb: dict = {}
-        wall = _flat_wall(p, xn, c32, env, key, REAL_BLADES, n, kernels_rb)
+        wall = _flat_wall(p, x32, c32, env, key, REAL_BLADES, n, kernels_rb)
         res["single_realtime_factor_real_blades"] = one.get(
             "single_realtime_factor_real_blades", n * cfg.dt / wall
         )

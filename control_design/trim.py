@@ -187,7 +187,9 @@ def initial_guess(params: Params, pv: np.ndarray | None) -> np.ndarray:
         om_r = float(rotor_speed_reference(params, jnp.asarray(nac))) * float(params.rotor.radius)
         lam = tas * math.cos(nac) / om_r
         need = math.atan(lam / 0.75) + math.radians(3.0)
-        g = np.asarray(lookup(params.t_gearing, jnp.asarray(0.5 * math.pi - nac)))
+        g = np.asarray(
+            lookup(params.t_mast_schedule, jnp.asarray(0.5 * math.pi - nac), jnp.asarray(tas))
+        )
         mech = g[3] + g[2] * z[3] * float(params.collective_travel)
         gov = float(np.clip(need - mech, -float(params.gov_authority), float(params.gov_authority)))
         z[6] = gov / float(params.gov_ki)

@@ -26,8 +26,9 @@ y = jax.jit(lambda v: jnp.sin(v) * 2.0)(jnp.arange(4.0))
 with warnings.catch_warnings(record=True) as w:
     warnings.simplefilter("always")
     again = one_core_runtime()
+pinned = [c for c in before if runtime_threads_on(c)]
 print(json.dumps({{
-    "cpu": cpu, "on_one_core": None if cpu is None else runtime_threads_on(cpu),
+    "cpu": cpu, "on_one_core": None if cpu is None else runtime_threads_on(cpu), "pinned": pinned,
     "before": before, "after": sorted(os.sched_getaffinity(0)), "y": float(y[1]),
     "again": again, "warned": [str(x.message) for x in w],
 }}))
@@ -68,3 +69,5 @@ def test_a_chosen_core_is_used_and_a_foreign_one_refused():
 def test_the_environment_switch_leaves_the_runtime_alone():
     r = _probe(XV15_ONE_CORE="0")
     assert r["cpu"] is None and r["after"] == r["before"]
+    if len(r["before"]) > 1:  # the pool's worker may run on any of the process's CPUs
+        assert r["pinned"] == []

@@ -16,8 +16,9 @@ batched run or a process dominated by compiles (trims, the gain design) keeps th
 How: the pool's size and the placement of the runtime's threads follow the CPU affinity of the
 thread that creates JAX's backends; XLA has no option for it. :func:`one_core_runtime` creates
 them while the calling thread is restricted to one CPU and then gives the calling thread its
-former CPUs back: the runtime's threads (one pool worker and the client's dispatch threads) stay
-on that core, the rest of the process (Python, numpy, other threads started later) does not.
+former CPUs back: the threads created with the backends (the pool's one worker, which runs the
+kernels, and the client's threads) stay on that core; the rest of the process (Python, numpy,
+threads started later) does not.
 Linux only (``os.sched_setaffinity``); elsewhere it leaves the runtime as it is and says so.
 """
 
@@ -71,12 +72,17 @@ def one_core_runtime(cpu: int | None = None) -> int | None:
 
     Args:
         cpu: the core; by default the one the calling thread runs on now (where the scheduler
-            found room), which keeps several such processes apart.
+            put it). Several such processes started at once may draw the same core and then
+            share it for good: a launcher of several (parallel env workers, say) should hand
+            each its own, e.g. ``cpu=sorted(os.sched_getaffinity(0))[rank % n_cpus]``.
 
     Returns:
         The core the runtime runs on, or None where nothing was done: ``XV15_ONE_CORE=0``, a
-        platform without ``os.sched_setaffinity``, JAX's backends already created (a warning
-        says so), or a core outside the process's CPUs (ValueError).
+        platform without ``os.sched_setaffinity``, or JAX's backends already created (a
+        warning says so).
+
+    Raises:
+        ValueError: ``cpu`` is not one of the process's CPUs.
     """
     if os.environ.get(ENV_VAR, "1") == "0":
         return None
@@ -88,9 +94,14 @@ def one_core_runtime(cpu: int | None = None) -> int | None:
         )
         return None
     import jax
-    from jax._src import xla_bridge  # backends_are_initialized has no public equivalent
 
-    if xla_bridge.backends_are_initialized():
+    try:  # private: backends_are_initialized has no public equivalent
+        from jax._src import xla_bridge
+
+        initialized = xla_bridge.backends_are_initialized()
+    except (ImportError, AttributeError):
+        initialized = False  # then the check on the pool's worker below tells
+    if initialized:
         warnings.warn(
             "one_core_runtime: JAX's backends already exist (something used JAX before it), so "
             "its runtime threads stay where they are; call it at the start of the process",
@@ -109,6 +120,13 @@ def one_core_runtime(cpu: int | None = None) -> int | None:
         jax.devices()
     finally:
         os.sched_setaffinity(0, allowed)
+    if jax.default_backend() == "cpu" and not runtime_threads_on(cpu):
+        warnings.warn(
+            f"one_core_runtime: JAX's CPU pool worker is not on CPU {cpu} only (its backends "
+            "may have existed already, or this JAX version names its threads otherwise)",
+            stacklevel=2,
+        )
+        return None
     if jax.default_backend() != "cpu":
         warnings.warn(
             f"one_core_runtime: JAX runs on {jax.default_backend()}, not the CPU; its CPU "

@@ -345,7 +345,7 @@ def _check_cells(table, cells, on_quarter_degree: bool):
     )
 
 
-@pytest.mark.parametrize(("name", "cells"), [("t_wing", wing_cells), ("t_ht_cl", htail_cells)])
+@pytest.mark.parametrize(("name", "cells"), [("t_wing", wing_cells), ("t_ht", htail_cells)])
 def test_every_printed_breakpoint_is_reproduced(p64, name, cells):
     """All transcribed cells at alphas on a 0.25-deg grid (all but six of each table's)."""
     c = cells()
@@ -353,7 +353,7 @@ def test_every_printed_breakpoint_is_reproduced(p64, name, cells):
     _check_cells(getattr(p64, name), c, on_quarter_degree=True)
 
 
-@pytest.mark.parametrize(("name", "cells"), [("t_wing", wing_cells), ("t_ht_cl", htail_cells)])
+@pytest.mark.parametrize(("name", "cells"), [("t_wing", wing_cells), ("t_ht", htail_cells)])
 def test_off_quarter_degree_breakpoints_are_reproduced(p64, name, cells):
     _check_cells(getattr(p64, name), cells(), on_quarter_degree=False)
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from benchmarks.kernels import launches_per_call, parse_computations
+from xv15gym.model import atmosphere as atm
 from xv15gym.model import rng
 
 
@@ -49,6 +50,27 @@ def test_draws_equal_jax_random_normal_in_float64():
                 np.asarray(rng.normal(key, 5, jnp.float64)),
                 np.asarray(jax.random.normal(key, (5,), jnp.float64)),
             )
+
+
+def test_the_default_dtype_and_float64_without_x64_follow_jax():
+    """None is JAX's default float and float64 without x64 is float32, as in jax.random."""
+    key = jax.random.PRNGKey(3)
+    for dtype in (None, jnp.float64):
+        z = rng.normal(key, 5, dtype)
+        assert z.dtype == jnp.zeros(()).dtype and bool(jnp.all(jnp.isfinite(z)))
+        ref = jax.random.normal(key, (5,)) if dtype is None else jax.random.normal(key, (5,), dtype)
+        np.testing.assert_array_equal(np.asarray(z), np.asarray(ref))
+    state = atm.dryden_stationary(key)
+    assert all(bool(jnp.all(jnp.isfinite(leaf))) for leaf in state)
+
+
+def test_the_former_counter_layout_defers_to_jax_random():
+    key = jax.random.PRNGKey(4)
+    with jax.threefry_partitionable(False):
+        np.testing.assert_array_equal(
+            np.asarray(rng.normal(key, 5, jnp.float32)),
+            np.asarray(jax.random.normal(key, (5,), jnp.float32)),
+        )
 
 
 def test_other_dtypes_and_prng_implementations_defer_to_jax_random():

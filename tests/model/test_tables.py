@@ -18,7 +18,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from xv15gym.model.tables import lookup, make_table, resample, table_axes, uniform_axis
+from xv15gym.model.tables import (
+    lookup,
+    make_merged_table,
+    make_table,
+    resample,
+    table_axes,
+    uniform_axis,
+)
 
 SETTINGS = settings(max_examples=60, deadline=None)
 VALUES = st.floats(-100.0, 100.0, allow_nan=False, allow_infinity=False)
@@ -216,3 +223,65 @@ def test_table_axes_of_a_table_with_channels():
     axes = table_axes(t)
     assert len(axes) == 1
     np.testing.assert_allclose(axes[0], [0.0, 1.0, 2.0, 3.0, 4.0])
+
+
+# --- Merged tables -------------------------------------------------------------------------------
+
+
+def _merge_case():
+    """Three tables over (x, y) read at once: one over both (x printed in 5-unit steps, y in
+    2's), one over x alone on another range and step (10's, from -10), one over y alone with
+    two channels (4's); units scaled by 0.1 on x as from printed degrees to SI."""
+    rng = np.random.default_rng(5)
+    both = ([[0.0, 5, 10, 20, 30], [0.0, 2, 4, 6]], rng.normal(size=(5, 4)), [0.1, 1.0], (0, 1))
+    x_only = ([[-10.0, 0, 10, 20, 40]], rng.normal(size=5), [0.1], (0,))
+    y_only = ([[-4.0, 0, 4, 8]], rng.normal(size=(4, 2)), [1.0], (1,))
+    return [both, x_only, y_only]
+
+
+def test_a_merged_table_looks_up_what_its_parts_do():
+    parts = _merge_case()
+    with jax.enable_x64(True):
+        merged, sl = make_merged_table(parts, dtype=jnp.float64)
+        singles = [make_table(a, v, dtype=jnp.float64, scale=s) for a, v, s, _ in parts]
+        # Inside, on and beyond every part's own range (each part clamps at its own edges).
+        xs = np.concatenate([np.linspace(-2.0, 5.0, 37), [-1.0, 0.0, 0.5, 3.0, 4.0]])
+        ys = np.concatenate([np.linspace(-6.0, 10.0, 29), [-4.0, 0.0, 6.0, 8.0]])
+        gx, gy = (a.ravel() for a in np.meshgrid(xs, ys, indexing="ij"))
+        got = np.asarray(lookup(merged, jnp.asarray(gx), jnp.asarray(gy)))
+        want = [
+            np.asarray(lookup(singles[0], gx, gy))[:, None],
+            np.asarray(lookup(singles[1], gx))[:, None],
+            np.asarray(lookup(singles[2], gy)),
+        ]
+    assert [s.stop - s.start for s in sl] == [1, 1, 2]
+    for s, w in zip(sl, want, strict=True):
+        np.testing.assert_allclose(got[:, s], w, rtol=1e-12, atol=1e-12)
+    # Its grids hold every part's points: x from -1 to 4 in 0.5 steps, y from -4 to 8 in 2's.
+    ax = table_axes(merged)
+    np.testing.assert_allclose(ax[0], np.arange(-1.0, 4.01, 0.5), atol=1e-12)
+    np.testing.assert_allclose(ax[1], np.arange(-4.0, 8.01, 2.0), atol=1e-12)
+
+
+def test_a_merged_table_keeps_the_derivative_rule_on_breakpoints():
+    """On a part's breakpoint the derivative is the mean of the two slopes, as for the part
+    alone; on a point of the merged grid that is no breakpoint of the part, the slope there."""
+    parts = _merge_case()
+    with jax.enable_x64(True):
+        merged, sl = make_merged_table(parts, dtype=jnp.float64)
+        single = make_table(parts[1][0], parts[1][1], dtype=jnp.float64, scale=parts[1][2])
+        for x in (1.0, 1.5, 2.0, 2.5):  # 1.0, 2.0: breakpoints of x_only; 1.5, 2.5: not
+            d_m = jax.grad(lambda v: lookup(merged, v, jnp.float64(1.0))[sl[1].start])(x)
+            d_s = jax.grad(lambda v: lookup(single, v))(x)
+            np.testing.assert_allclose(float(d_m), float(d_s), rtol=1e-12)
+
+
+def test_merging_rejects_grids_without_a_common_step_and_unread_axes():
+    a = ([[0.0, 1.0, 2.0]], np.arange(3.0), [1.0], (0,))
+    b = ([[0.0, math.pi, 2.0 * math.pi]], np.arange(3.0), [1.0], (0,))
+    with pytest.raises(ValueError, match="share no uniform grid"):
+        make_merged_table([a, b])
+    with pytest.raises(ValueError, match="read by none"):
+        make_merged_table([([[0.0, 1.0]], np.arange(2.0), [1.0], (1,))])
+    with pytest.raises(ValueError, match="do not map"):
+        make_merged_table([([[0.0, 1.0]], np.arange(2.0), [1.0], (0, 1))])

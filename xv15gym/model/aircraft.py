@@ -34,7 +34,6 @@ from xv15gym.model.fuselage import fuselage_loads
 from xv15gym.model.landing_gear import gear_loads
 from xv15gym.model.params import Params
 from xv15gym.model.rotor import RotorInput, RotorState, blade_azimuths, rotor_derivatives
-from xv15gym.model.tables import lookup
 from xv15gym.model.tail import TailInput, tail_loads
 from xv15gym.model.types import Controls, Environment, State
 from xv15gym.model.vec import dot3, mat_vec, norm3, rows_mat, small_sum
@@ -177,7 +176,7 @@ def derivatives(
     flap_cmd = jnp.clip(c.flap, p.flap_settings[0], p.flap_settings[-1])
     k_follow = p.command_follow_rate
     flap_dot = jnp.clip(k_follow * (flap_cmd - x.flap), -p.flap_rate, p.flap_rate)
-    nac_rate = lookup(p.t_conversion_rate, mast)
+    nac_rate = mx.conversion_rate
     nac_cmd = jnp.clip(c.nacelle, 0.0, p.nacelle_max)
     nac_dot = jnp.clip(k_follow * (nac_cmd - nac), -nac_rate, nac_rate)
     gear_dot = jnp.clip(

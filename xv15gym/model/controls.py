@@ -27,6 +27,7 @@ class MixerOutput(NamedTuple):
     pla: Array  # power-lever angle, rad
     long_stick_m: Array  # stick displacement from full aft, m (GTRS X_LN)
     at_lower_stop: Array  # bool: the collective sits on its lower stop (governor anti-windup)
+    conversion_rate: Array  # nacelle conversion rate limit at this mast angle, rad/s (8a-V)
 
 
 def stick_positions(p: Params, c: Controls) -> tuple[Array, Array, Array, Array]:
@@ -49,7 +50,10 @@ def mix(p: Params, c: Controls, mast: Array, cas: Array, gov_collective: Array) 
         gov_collective: collective increment from the rotor governor, rad.
     """
     x_ln, x_lt, x_pd, x_col = stick_positions(p, c)
-    g = lookup(p.t_gearing, mast)  # dB1/dXLN, dth0/dXLT, dth0/dXCOL, th0 lower limit
+    # One lookup for the mast-angle schedules (params: t_mast_schedule): dB1/dXLN, dth0/dXLT,
+    # dth0/dXCOL, th0 lower limit (8a-I, 8a-III, 8a-IV), dB1/dXPD (8a-II, also over CAS) and
+    # the conversion rate (8a-V).
+    g = lookup(p.t_mast_schedule, mast, cas)
     d_ln = x_ln - p.long_stick_neutral
     b1 = jnp.clip(g[0] * d_ln, -p.long_cyclic_limit, p.long_cyclic_limit)
     # Table 8a-IV's theta0_LL is the collective's lower stop at 0.75R: the lever's full-down
@@ -57,7 +61,7 @@ def mix(p: Params, c: Controls, mast: Array, cas: Array, gov_collective: Array) 
     th0_free = g[3] + g[2] * x_col + gov_collective
     th0 = jnp.maximum(th0_free, g[3])
     dth0 = g[1] * x_lt  # right stick: less pitch on the right rotor
-    db1 = lookup(p.t_pedal, mast, cas) * x_pd  # right pedal: left disc forward, right disc aft
+    db1 = g[4] * x_pd  # right pedal: left disc forward, right disc aft
     zero = jnp.zeros_like(th0)
     swash = jnp.stack(
         [
@@ -75,4 +79,5 @@ def mix(p: Params, c: Controls, mast: Array, cas: Array, gov_collective: Array) 
         pla=pla,
         long_stick_m=x_ln,
         at_lower_stop=th0_free <= g[3],
+        conversion_rate=g[5],
     )

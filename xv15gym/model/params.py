@@ -23,7 +23,7 @@ import numpy as np
 
 from xv15gym.model import units as U
 from xv15gym.model.pytree import pytree_dataclass, static_field
-from xv15gym.model.tables import Table, make_table
+from xv15gym.model.tables import Table, make_merged_table, make_table
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_AIRCRAFT = DATA_DIR / "xv15.toml"
@@ -516,25 +516,27 @@ class Params:
     origin_alt: Array = None
     # tables (SI axes)
     t_wing: Table = None  # (alpha, mast, flap) -> (CL, CD)
-    t_wing_cm: Table = None  # (mast, flap) -> Cm
+    # Tables read at the same coordinates are merged into one (``tables.make_merged_table``:
+    # one lookup instead of several); their channels, in order:
+    # (mast, flap) -> Cm (Table 4-VIII); Clbeta at CL = 0 and dClbeta/dCL, 1/rad (4-VI, 4-VII);
+    # pylon interference drag area, m^2 (4-XV, mast only); dCL/d(delta_a), 1/rad (4-XII, flap only)
+    t_wing_mast_flap: Table = None
     t_wing_eps: Table = None  # (alpha, mast, flap) -> downwash at the tail (rad)
-    t_wing_clbeta: Table = None  # (mast, flap) -> (Clbeta at CL=0, dClbeta/dCL) 1/rad
-    t_wing_cl_da: Table = None  # (flap,) -> dCL/d(delta_a) 1/rad
-    t_pylon_drag: Table = None  # (mast,) -> pylon interference drag area, m^2 (Table 4-XV)
     t_pylon_kplat: Table = None  # (pylon angle of attack,) -> K_PLAT (Table 4-XVI)
-    t_ht_cl: Table = None  # (alpha_H, elevator) -> CL_H
-    t_ht_cd: Table = None  # (alpha_H,) -> CD_H
-    t_ht_q: Table = None  # (alpha_F, V) -> q_H/q, helicopter mode
-    t_ht_q_conv: Table = None  # (alpha_F, mast) -> q_H/q, mast >= 30 deg
-    t_wake_tail: Table = None  # (mast, alpha_F, V) -> W_i(R/H)/W_i
-    t_vt_cy: Table = None  # (beta_V, rudder) -> C_YV
-    t_vt_cd: Table = None  # (beta_V,) -> C_DV
+    # (alpha_H, elevator) -> CL_H (5-I), CD_H (5-III, alpha_H only)
+    t_ht: Table = None
+    # (mast, alpha_F, V) -> W_i(R/H)/W_i (2-I); q_H/q in helicopter mode (5-V(a), alpha_F and V);
+    # q_H/q for mast >= 30 deg (5-V(c), alpha_F and mast)
+    t_tail_flow: Table = None
+    ht_q_conv_mast0: Array = None  # first mast angle of Table 5-V(c), rad
+    # (beta_V, rudder) -> C_YV (6-I), C_DV (6-III, beta_V only)
+    t_vt: Table = None
     t_vt_sidewash: Table = None  # (flap, mast, alpha_F, |beta_F|) -> 1 - dsigma/dbeta
     t_fus_alpha: Table = None  # (alpha_F,) -> (L/q, D/q, M/q) in m^2, m^2, m^3
     t_fus_beta: Table = None  # (|beta_F|,) -> (L/q, D/q, M/q, Y/q, l/q, N/q)
-    t_gearing: Table = None  # (mast,) -> (dB1/dXLN, dth0/dXLT, dth0/dXCOL, th0_LL)
-    t_pedal: Table = None  # (mast, V_cal) -> dB1/dXPD
-    t_conversion_rate: Table = None  # (mast,) -> rad/s
+    # (mast, V_cal) -> dB1/dXLN, dth0/dXLT, dth0/dXCOL, th0_LL (8a-I, 8a-III, 8a-IV, mast only);
+    # dB1/dXPD (8a-II); conversion rate, rad/s (8a-V, mast only)
+    t_mast_schedule: Table = None
     t_pla: Table = None  # (collective stick m,) -> PLA rad
     # flight control computer (xv15gym.model.fcc.FCCParams); None flies the bare airframe
     fcc: Any = None
@@ -637,7 +639,7 @@ def _rotor_params(path: Path, r: dict[str, Any], n_stations: int, dtype) -> Roto
     )
 
 
-def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Table]:
+def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
     D, KT = U.DEG, U.KT
     t: dict[str, Table] = {}
     p = gtrs / "wing_pylon.csv"
@@ -696,7 +698,7 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Table]:
     )
 
     bps, v = _grid(p, wp, "4-VIII", [("mast_angle_deg", _one), ("flap_setting", _one)])
-    t["t_wing_cm"] = _table(bps, v, [D, D], dtype)
+    wing_cm = (bps, v, [D, D], (0, 1))
 
     # Wing downwash at the tail, 4-V(a..e) = mast 90, 60, 30, 15, 0.
     eps_cells = []
@@ -713,11 +715,14 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Table]:
 
     b6, v6 = _grid(p, wp, "4-VI", [("mast_angle_deg", _one), ("flap_setting", _flaps_or_one)])
     b7, v7 = _grid(p, wp, "4-VII", [("mast_angle_deg", _one), ("flap_setting", _flaps_or_one)])
-    t["t_wing_clbeta"] = _table(b6, np.stack([v6, v7], axis=-1), [D, D], dtype)
+    wing_clbeta = (b6, np.stack([v6, v7], axis=-1), [D, D], (0, 1))
     b12, v12 = _grid(p, wp, "4-XII", [("flap_setting", _one)])
-    t["t_wing_cl_da"] = _table(b12, v12 / D, [D], dtype)
+    wing_cl_da = (b12, v12 / D, [D], (1,))
     bps, v = _grid(p, wp, "4-XV", [("mast_angle_deg", _one)])
-    t["t_pylon_drag"] = _table(bps, v * U.FT2, [D], dtype)
+    pylon_drag = (bps, v * U.FT2, [D], (0,))
+    t["t_wing_mast_flap"], _ = make_merged_table(
+        [wing_cm, wing_clbeta, pylon_drag, wing_cl_da], dtype=dtype
+    )
     bps, v = _grid(p, wp, "4-XVI", [("alpha_pylon_deg", _one)])
     t["t_pylon_kplat"] = _table(bps, v, [D], dtype)
 
@@ -725,14 +730,17 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Table]:
     p = gtrs / "horizontal_tail.csv"
     ht = _read_csv(p)
     bps, v = _grid(p, ht, "5-I", [("alpha_deg", _one), ("elevator_deg", _one)])
-    t["t_ht_cl"] = _table(bps, v, [D, D], dtype)
-    t["t_ht_cd"] = _low_mach_drag(p, ht, "5-III", "alpha_deg", dtype)
+    t["t_ht"], _ = make_merged_table(
+        [(bps, v, [D, D], (0, 1)), _low_mach_drag(p, ht, "5-III", "alpha_deg") + ((0,),)],
+        dtype=dtype,
+    )
     bps, v = _grid(p, ht, "5-V(a)", [("alpha_deg", _one), ("speed_kt", _one)])
     b0, v0 = _angle_full_range(bps[0], v)
-    t["t_ht_q"] = _table([b0, bps[1]], v0, [D, KT], dtype)
+    ht_q = ([b0, bps[1]], v0, [D, KT], (1, 2))
     bps, v = _grid(p, ht, "5-V(c)", [("alpha_deg", _one), ("mast_angle_deg", _one)])
     b0, v0 = _angle_full_range(bps[0], v)
-    t["t_ht_q_conv"] = _table([b0, bps[1]], v0, [D, D], dtype)
+    ht_q_conv = ([b0, bps[1]], v0, [D, D], (1, 0))
+    t["ht_q_conv_mast0"] = jnp.asarray(float(bps[1][0]) * D, dtype=dtype)
 
     # Rotor wake at the tail, 2-I(a..c) at mast 0/15/30 and 2-I(d) = 0 at mast 60/90.
     p = gtrs / "rotor_wake_at_tail.csv"
@@ -744,16 +752,17 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Table]:
     d_rows = [r for r in rw if r["table"] == "2-I(d)"]
     zero = _num(p, "2-I(d)", d_rows[0]["value"]) if d_rows else 0.0
     stack = np.stack(layers + [np.full_like(layers[0], zero)] * 2, axis=0)
-    t["t_wake_tail"] = _table(
-        [np.array([0.0, 15, 30, 60, 90]), bps[0], bps[1]], stack, [D, D, KT], dtype
-    )
+    wake = ([np.array([0.0, 15, 30, 60, 90]), bps[0], bps[1]], stack, [D, D, KT], (0, 1, 2))
+    t["t_tail_flow"], _ = make_merged_table([wake, ht_q, ht_q_conv], dtype=dtype)
 
     # Vertical tail.
     p = gtrs / "vertical_tail.csv"
     vt = _read_csv(p)
     bps, v = _grid(p, vt, "6-I", [("beta_deg", _one), ("rudder_deg", _one)])
-    t["t_vt_cy"] = _table(bps, v, [D, D], dtype)
-    t["t_vt_cd"] = _low_mach_drag(p, vt, "6-III", "beta_deg", dtype)
+    t["t_vt"], _ = make_merged_table(
+        [(bps, v, [D, D], (0, 1)), _low_mach_drag(p, vt, "6-III", "beta_deg") + ((0,),)],
+        dtype=dtype,
+    )
     sw = []
     for tab in ("6-IV", "6-V", "6-VI", "6-VII"):
         bps, v = _grid(
@@ -815,21 +824,23 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Table]:
             p, co, tab, [("mast_angle_deg", _one)], select=lambda r, q=q: r["quantity"] == q
         )
         gear_cols.append(v * unit)
-    t["t_gearing"] = _table(bps, np.stack(gear_cols, axis=-1), [D], dtype)
+    gearing = (bps, np.stack(gear_cols, axis=-1), [D], (0,))
     bps, v = _grid(p, co, "8a-II", [("mast_angle_deg", _one), ("speed_kcas", _one)])
-    t["t_pedal"] = _table(bps, v * D / U.IN, [D, KT], dtype)
+    pedal = (bps, v * D / U.IN, [D, KT], (0, 1))
     rig = [r for r in co if r["table"] == "8a-V" and r["rigging"] == rigging]
     if not rig:
         raise DataError(f"{p}: table 8a-V has no rigging {rigging!r}")
     bps, v = _grid(p, rig, "8a-V", [("mast_angle_deg", _one)])
-    t["t_conversion_rate"] = _table(bps, v * D, [D], dtype)
+    rate = (bps, v * D, [D], (0,))
+    t["t_mast_schedule"], _ = make_merged_table([gearing, pedal, rate], dtype=dtype)
     bps, v = _grid(p, co, "8a-VI", [("collective_stick_in", _one)])
     t["t_pla"] = _table(bps, v * D, [U.IN], dtype)
     return t
 
 
-def _low_mach_drag(path: Path, rows: list[dict[str, str]], table: str, angle: str, dtype) -> Table:
-    """A tail drag table's M < 0.2 column over the full angle range (Tables 5-III, 6-III)."""
+def _low_mach_drag(path: Path, rows: list[dict[str, str]], table: str, angle: str) -> tuple:
+    """A tail drag table's M < 0.2 column over the full angle range (Tables 5-III, 6-III), as
+    ``(breakpoints, values, scale)`` for :func:`make_merged_table`."""
     bps, v = _grid(
         path,
         rows,
@@ -839,7 +850,7 @@ def _low_mach_drag(path: Path, rows: list[dict[str, str]], table: str, angle: st
         skip_empty=True,
     )
     b0, v0 = _angle_full_range(bps[0], v)
-    return _table([b0], v0, [U.DEG], dtype)
+    return ([b0], v0, [U.DEG])
 
 
 def _flaps_or_one(s: str) -> list[float]:

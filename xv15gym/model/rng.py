@@ -2,8 +2,8 @@
 
 Why not ``jax.random.normal`` itself: on the CPU, JAX lowers its Threefry-2x32 hash as a loop
 over the hash's five groups of four rounds (which keeps the compile of large programs short),
-and that loop is 87 kernel launches for the five numbers the Dryden filter draws per env step,
-8 % of the launches of a single-instance step. Written out, the 20 rounds of 32-bit integer
+and that loop is about 90 kernel launches for the five numbers the Dryden filter draws per env
+step, nearly a tenth of a single-instance step's. Written out, the 20 rounds of 32-bit integer
 arithmetic are elementwise and XLA fuses them into one kernel. The hash (Salmon, Moraes, Dror &
 Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC '11, Threefry-2x32 with 20 rounds), the
 counter layout (JAX's, with ``jax_threefry_partitionable``, its default) and the map from bits
@@ -49,7 +49,7 @@ def threefry2x32(key: jax.Array, x1: jax.Array, x2: jax.Array) -> tuple[jax.Arra
 def _threefry_key_data(key: jax.Array) -> jax.Array | None:
     """The uint32 (2,) key data where ``jax.random`` would hash with Threefry-2x32 in JAX's
     partitionable counter layout, else None."""
-    if not jax.config.jax_threefry_partitionable:
+    if not getattr(jax.config, "jax_threefry_partitionable", True):
         return None
     if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
         if "threefry2x32" not in str(jax.random.key_impl(key)):
@@ -62,18 +62,20 @@ def _threefry_key_data(key: jax.Array) -> jax.Array | None:
     return key
 
 
-def normal(key: jax.Array, n: int, dtype) -> jax.Array:
+def normal(key: jax.Array, n: int, dtype=None) -> jax.Array:
     """``n`` standard-normal draws, equal to ``jax.random.normal(key, (n,), dtype)``.
 
     Args:
         key: a PRNG key (raw uint32 (2,) or typed).
         n: number of draws.
-        dtype: float32 or float64 (others go to ``jax.random.normal``).
+        dtype: float32 or float64 (others go to ``jax.random.normal``); None is JAX's default
+            float, and float64 is float32 unless x64 is on (as in ``jax.random.normal``).
 
     Returns:
         Array of shape (n,).
     """
-    dtype = np.dtype(dtype)
+    # JAX's canonical dtype: None is its default float, float64 without x64 is float32.
+    dtype = np.dtype(jax.dtypes.canonicalize_dtype(jnp.float_ if dtype is None else dtype))
     data = _threefry_key_data(key)
     if data is None or dtype not in (np.float32, np.float64):
         return jax.random.normal(key, (n,), dtype)

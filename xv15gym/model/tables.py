@@ -277,6 +277,112 @@ def make_table(
     )
 
 
+def make_merged_table(
+    parts: Sequence[tuple[Sequence[Sequence[float]], np.ndarray, Sequence[float], Sequence[int]]],
+    dtype=np.float32,
+) -> tuple[Table, tuple[slice, ...]]:
+    """One table holding the channels of several that are looked up at the same coordinates
+    (numpy, load time).
+
+    Why: on the CPU a lookup costs about three kernel launches whatever its size (the cell
+    arithmetic, the gather, the weighted sum), and one aircraft's step is launch-bound; tables
+    read at the same flight condition (the wing's schedules over mast angle and flap, the
+    tail's dynamic-pressure and wake tables, ...) then cost one lookup instead of several.
+
+    Each part is ``(axes, values, scale, merged_axes)``: the arguments of :func:`make_table`
+    and, per axis of the part, the merged axis it lies on (a part may leave merged axes out:
+    it is constant along them). Every merged axis gets a uniform grid holding every grid point
+    of every part that lies on it, each part is resampled onto it linearly (exact: a multilinear
+    function restricted to a sub-cell is multilinear, and outside a part's own range it is held
+    at its edge value, as its own lookup clamps), and the channels are concatenated in the order
+    of ``parts``. A lookup of the merged table therefore equals the parts' own lookups to the
+    rounding of the interpolation weights.
+
+    Returns:
+        (table, channel slices per part); a part's channels come out flattened.
+    """
+    if not parts:
+        raise ValueError("no tables to merge")
+    uniform = []
+    for axes, values, scale, where in parts:
+        if len(where) != len(axes) or len(set(where)) != len(where):
+            raise ValueError(f"merged axes {tuple(where)} do not map the {len(axes)} table axes")
+        grids, vals = resample(axes, values)
+        factors = [1.0] * len(grids) if scale is None else list(scale)
+        uniform.append(([g * f for g, f in zip(grids, factors, strict=True)], vals, tuple(where)))
+    n_axes = 1 + max(max(w) for _, _, w in uniform)
+    union = []
+    for k in range(n_axes):
+        grids = [g for gs, _, w in uniform for g, a in zip(gs, w, strict=True) if a == k]
+        if not grids:
+            raise ValueError(f"merged axis {k} is read by none of the tables")
+        union.append(_union_grid(grids, k))
+    blocks, slices, start = [], [], 0
+    for grids, vals, where in uniform:
+        v = vals
+        for a, g in enumerate(grids):
+            v = _resample_axis(v, a, g, union[where[a]])
+        nd = len(grids)
+        n_chan = int(np.prod(v.shape[nd:], dtype=np.int64))
+        v = v.reshape(v.shape[:nd] + (n_chan,))
+        order = sorted(range(nd), key=lambda a: where[a])
+        v = np.transpose(v, tuple(order) + (nd,))
+        shape = [1] * n_axes
+        for a in order:
+            shape[where[a]] = union[where[a]].size
+        full = tuple(g.size for g in union) + (n_chan,)
+        v = np.broadcast_to(v.reshape(tuple(shape) + (n_chan,)), full)
+        blocks.append(v)
+        slices.append(slice(start, start + n_chan))
+        start += n_chan
+    vals = np.concatenate(blocks, axis=-1)
+    x0 = np.array([g[0] for g in union], dtype=np.float64)
+    inv = np.array([1.0 / (g[1] - g[0]) if g.size > 1 else 0.0 for g in union], dtype=np.float64)
+    table = Table(
+        x0=jnp.asarray(x0, dtype=dtype),
+        inv_dx=jnp.asarray(inv, dtype=dtype),
+        values=jnp.asarray(vals, dtype=dtype),
+    )
+    return table, tuple(slices)
+
+
+def _union_grid(grids: Sequence[np.ndarray], axis: int) -> np.ndarray:
+    """The coarsest uniform grid through every point of the uniform ``grids`` (SI units)."""
+    pts = np.concatenate([np.asarray(g, dtype=np.float64) for g in grids])
+    lo, hi = float(pts.min()), float(pts.max())
+    steps = [float(g[1] - g[0]) for g in grids if g.size > 1]
+    if not steps:
+        if hi - lo > 1e-12 * max(1.0, abs(hi)):
+            raise ValueError(f"merged axis {axis}: one-point tables at different points")
+        return np.array([lo])
+    base = min(steps)
+    for k in range(1, 13):
+        step = base / k
+        q = (pts - lo) / step
+        if np.allclose(q, np.round(q), rtol=0.0, atol=1e-6):
+            n = int(round((hi - lo) / step)) + 1
+            if n <= _MAX_POINTS_PER_AXIS:
+                return lo + step * np.arange(n)
+            break
+    raise ValueError(f"merged axis {axis}: the tables' grids share no uniform grid")
+
+
+def _resample_axis(v: np.ndarray, axis: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """``v`` (grid ``src`` along ``axis``) interpolated linearly onto ``dst``, held at its edge
+    values beyond ``src``; exact copies where a ``dst`` point is a ``src`` point."""
+    if src.size == 1:
+        return np.repeat(v, dst.size, axis=axis)
+    s = np.clip((dst - src[0]) / (src[1] - src[0]), 0.0, src.size - 1.0)
+    near = np.abs(s - np.round(s)) < 1e-9
+    s = np.where(near, np.round(s), s)
+    i = np.clip(np.floor(s).astype(np.int64), 0, src.size - 2)
+    f = s - i
+    shape = [1] * v.ndim
+    shape[axis] = dst.size
+    f = f.reshape(shape)
+    return np.take(v, i, axis=axis) * (1.0 - f) + np.take(v, i + 1, axis=axis) * f
+
+
 def table_axes(table: Table) -> list[np.ndarray]:
     """The uniform grid points of each axis (for plots and tests)."""
     x0 = np.asarray(table.x0, dtype=np.float64)

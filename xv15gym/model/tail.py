@@ -55,7 +55,10 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     arm_h = p.htail_ac - u.cg
     v_h = u.v_air + jnp.cross(u.omega, arm_h)
     eps = lookup(p.t_wing_eps, u.alpha_wing, u.mast, u.flap)
-    w_wake = lookup(p.t_wake_tail, u.mast, alpha_f, u.airspeed) * u.v_induced_mean
+    # Rotor wake at the tail (2-I) and the tail's dynamic-pressure ratios in helicopter mode
+    # (5-V(a)) and from mast 30 deg (5-V(c)), one lookup (params: t_tail_flow).
+    wake_ratio, q_heli, q_conv = lookup(p.t_tail_flow, u.mast, alpha_f, u.airspeed)
+    w_wake = wake_ratio * u.v_induced_mean
     # Downwash and wake both move the air down at the tail: the tail moves up relative to it.
     speed_h = norm3(v_h, 1e-6)
     v_h = (
@@ -65,15 +68,12 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     )
     alpha_h, _, sp_h = flow_angles(v_h)
     alpha_h = alpha_h + p.htail_incidence
-    q_heli = lookup(p.t_ht_q, alpha_f, u.airspeed)
-    q_conv = lookup(p.t_ht_q_conv, alpha_f, u.mast)
     # Helicopter-mode table up to mast 0, the conversion table from its first mast breakpoint
     # (30 deg, Table 5-V), linear in between.
-    wq = jnp.clip(u.mast / p.t_ht_q_conv.x0[1], 0.0, 1.0)
+    wq = jnp.clip(u.mast / p.ht_q_conv_mast0, 0.0, 1.0)
     q_ratio = (1.0 - wq) * q_heli + wq * q_conv
     q_h = 0.5 * u.rho * dot3(v_h, v_h) * q_ratio
-    cl_h = lookup(p.t_ht_cl, alpha_h, u.elevator)
-    cd_h = lookup(p.t_ht_cd, alpha_h)
+    cl_h, cd_h = lookup(p.t_ht, alpha_h, u.elevator)  # Tables 5-I, 5-III
     f_h = lift_drag_force(v_h, q_h * p.htail_area * cl_h, q_h * p.htail_area * cd_h)
     m_h = jnp.cross(arm_h, f_h)
     # Vertical tails (left and right fins).
@@ -85,8 +85,7 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
         _, beta_v, sp_v = flow_angles(v_v)
         q_v = 0.5 * u.rho * dot3(v_v, v_v)
         beta_eff = beta_v * sw
-        cy = lookup(p.t_vt_cy, beta_eff, u.rudder)
-        cd = lookup(p.t_vt_cd, beta_eff)
+        cy, cd = lookup(p.t_vt, beta_eff, u.rudder)  # Tables 6-I, 6-III
         z = jnp.zeros((), dt)
         f = jnp.stack([z, -q_v * p.vtail_area * cy, z]) - q_v * p.vtail_area * cd * v_v / sp_v
         return f, jnp.cross(arm, f)

@@ -57,8 +57,9 @@ class WingOutput(NamedTuple):
     immersed_area: Array  # (2,) m^2
 
 
-def _panels(p: Params, u: WingInput, pos: Array, v_rel: Array, area: Array, side: Array, da):
-    """Loads of the wing parts (n, 3) of ``area`` at ``pos`` (structure frame) with flow ``v_rel``.
+def _panels(p: Params, u: WingInput, pos: Array, v_rel: Array, area: Array, side: Array, dcl):
+    """Loads of the wing parts (n, 3) of ``area`` at ``pos`` (structure frame) with flow ``v_rel``;
+    ``dcl`` is the flaperons' lift increment on the right wing (the left gets its negative).
 
     Written on the stacked parts rather than under ``vmap`` so that the table lookup sees all
     query points at once (see ``tables.lookup``).
@@ -67,7 +68,7 @@ def _panels(p: Params, u: WingInput, pos: Array, v_rel: Array, area: Array, side
     alpha = safe_atan2(v_rel[:, 2], v_rel[:, 0])
     q = 0.5 * u.rho * dot3(v_rel, v_rel)
     coef = lookup(p.t_wing, alpha, u.mast, u.flap)  # (n, 2)
-    cl = coef[:, 0] - side * lookup(p.t_wing_cl_da, u.flap) * da
+    cl = coef[:, 0] - side * dcl
     cd = coef[:, 1]
     lift, drag = q * area * cl, q * area * cd
     vxz = jnp.sqrt(v_rel[:, 0] * v_rel[:, 0] + v_rel[:, 2] * v_rel[:, 2] + _EPS2)
@@ -147,14 +148,17 @@ def wing_loads(p: Params, u: WingInput) -> WingOutput:
     area = jnp.concatenate([half_area - s_imm, s_imm])
     side4 = jnp.concatenate([sides, sides])
     factor = jnp.concatenate([one, k_fw * one])
-    f4, m4, cl4, _ = _panels(p, u, pos, vel, area, side4, u.aileron)
+    # The schedules over mast angle and flap in one lookup (params: t_wing_mast_flap):
+    # Cm (4-VIII), Clbeta at CL = 0 and its slope in CL (4-VI, 4-VII), the pylon interference
+    # drag area (4-XV) and the flaperons' dCL/d(delta_a) (4-XII).
+    cm, clb0, clb1, d_area, cl_da = jnp.moveaxis(lookup(p.t_wing_mast_flap, u.mast, u.flap), -1, 0)
+    f4, m4, cl4, _ = _panels(p, u, pos, vel, area, side4, cl_da * u.aileron)
     f_tot = small_sum(factor[:, None] * f4, axis=0)
     m_tot = small_sum(factor[:, None] * m4, axis=0)
     cl_sum = 0.5 * (cl4[0] + cl4[1])
     alpha_w, beta_w, speed_w = flow_angles(u.v_air)
 
     # Pylons: drag area (4-XV) x K_PLAT (4-XVI) at the angle between the flow and the mast.
-    d_area = lookup(p.t_pylon_drag, u.mast)
 
     def pylon(hub, axis):
         # Table 4-XV is for both pylons (the GTRS printout's ENGINE_PYLONS drag, 305 lb at 80 kt,
@@ -171,9 +175,7 @@ def wing_loads(p: Params, u: WingInput) -> WingOutput:
     m_tot = m_tot + small_sum(m_p, axis=0)
     q = 0.5 * u.rho * dot3(u.v_air, u.v_air)
     # Wing-pylon pitching moment (Table 4-VIII) and dihedral effect (Tables 4-VI, 4-VII).
-    cm = lookup(p.t_wing_cm, u.mast, u.flap)
-    clb = lookup(p.t_wing_clbeta, u.mast, u.flap)
-    cl_beta = clb[0] + clb[1] * cl_sum
+    cl_beta = clb0 + clb1 * cl_sum
     m_extra = jnp.stack(
         [
             q * p.wing_area * p.wing_span * cl_beta * beta_w,
