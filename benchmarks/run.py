@@ -49,7 +49,7 @@ def _flat_wall(p, x, c, env, key, cfg, n: int, info: dict | None = None) -> floa
     """Wall seconds for ``n`` steps of one aircraft as a shell steps it (the median of five
     blocks, scaled to ``n``): the state stays on the
     device as one flat vector (one buffer in and out per call; the State pytree costs a buffer
-    per member and call, about 0.1-0.3 ms per step here), the outputs are not fetched.
+    per member and call, about 30 us per step here), the outputs are not fetched.
     ``info``, if given, receives the compile time of that step (``compile_s``) and the kernel
     counts of its program (``benchmarks.kernels``)."""
     from benchmarks.kernels import kernel_counts

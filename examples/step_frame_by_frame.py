@@ -11,6 +11,8 @@ What makes such a loop fast on a CPU (measured figures in the README's Performan
 - The frame returns only what the loop reads (here altitude, CAS, the divergence flag); XLA
   drops the rest of the step's outputs, so reading a few of them costs little of the fifth
   model evaluation that ``StepInfo.outputs`` would cost in full.
+The trim and the compiles run on the one core too (slower than with both: a process that
+mostly trims or compiles should keep JAX's default runtime).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=500, help="50 Hz frames to fly (default 10 s)")
     args = ap.parse_args(argv)
+    if args.frames < 1:
+        ap.error("--frames must be at least 1")
     cpu = one_core_runtime()  # first, before JAX is used
 
     import jax
@@ -55,6 +59,8 @@ def main(argv: list[str] | None = None) -> dict:
         out = info.outputs
         return ravel_pytree(new)[0], out.altitude, out.cas, info.diverged
 
+    # Calm air: the key only feeds the turbulence, which is off. With turbulence, give every
+    # frame its own key (e.g. jax.random.fold_in(key, frame) inside the jitted frame).
     key = jax.random.PRNGKey(0)
     # The two lever positions as device scalars, made once (a new array per frame costs more
     # than a tenth of a frame).
@@ -76,6 +82,7 @@ def main(argv: list[str] | None = None) -> dict:
             break
     jax.block_until_ready(v)
     wall = time.perf_counter() - t0
+    diverged = diverged or bool(div)
     n = len(alt)
     alt_ft = [float(a) / U.FT for a in alt]
     res = {

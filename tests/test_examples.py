@@ -16,9 +16,9 @@ def _run(script: str, *args: str) -> dict[str, str]:
         capture_output=True,
         text=True,
         timeout=300,
-        check=True,
         cwd=ROOT,
     )
+    assert out.returncode == 0, f"{script} failed:\n{out.stderr[-2000:]}"
     return dict(line.split(": ", 1) for line in out.stdout.strip().splitlines() if ": " in line)
 
 
@@ -29,6 +29,6 @@ def test_frame_by_frame_loop_climbs_after_the_lever_pulse_on_one_core():
     assert r["frames"] == "200" and r["diverged"] == "False"
     assert float(r["altitude_end_ft"]) > float(r["altitude_start_ft"]) + 1.0
     assert abs(float(r["cas_end_kt"])) < 5.0
-    if hasattr(os, "sched_setaffinity"):
+    if hasattr(os, "sched_setaffinity") and os.environ.get("XV15_ONE_CORE", "1") != "0":
         assert r["runtime"].startswith("one core")
     assert float(r["us_per_frame"]) > 0.0

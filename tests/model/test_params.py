@@ -395,3 +395,101 @@ def test_float32_lookup_is_close_to_float64(params32, p64):
     ref = look64(p64.t_wing, a, 90 * DEG, 0.0)
     got = np.asarray(lookup(params32.t_wing, jnp.asarray(a, jnp.float32), 90 * DEG, 0.0))
     np.testing.assert_allclose(got, ref, rtol=0, atol=2e-5)
+
+
+# Merged tables (several GTRS tables in one lookup, tables.make_merged_table): every printed cell
+# of a part comes back in its channel. Per case: file, table, row filter, the merged table's
+# coordinates (SI) of a row (a coordinate the part does not read is set anywhere in range), the
+# channel, the factor from the printed unit to SI and the merged table.
+_FLAP = {"0/0": 0.0, "20/12.5": 20.0, "40/25": 40.0, "75/47": 75.0}
+_KT = 1852.0 / 3600.0
+
+
+def _deg(*v):
+    return tuple(float(x) * DEG for x in v)
+
+
+_MERGED_CELLS = [
+    (
+        "wing_pylon.csv",
+        "4-VIII",
+        None,
+        lambda r: _deg(r["mast_angle_deg"], _FLAP[r["flap_setting"]]),
+        0,
+        1.0,
+        "t_wing_mast_flap",
+    ),
+    (
+        "wing_pylon.csv",
+        "4-XV",
+        None,
+        lambda r: _deg(r["mast_angle_deg"], 40.0),
+        3,
+        FT2,
+        "t_wing_mast_flap",
+    ),
+    (
+        "wing_pylon.csv",
+        "4-XII",
+        None,
+        lambda r: _deg(45.0, _FLAP[r["flap_setting"]]),
+        4,
+        1.0 / DEG,
+        "t_wing_mast_flap",
+    ),
+    (
+        "horizontal_tail.csv",
+        "5-III",
+        lambda r: r["mach_range"] == "0-0.2",
+        lambda r: _deg(r["alpha_deg"], 7.0),
+        1,
+        1.0,
+        "t_ht",
+    ),
+    (
+        "vertical_tail.csv",
+        "6-III",
+        lambda r: r["mach_range"] == "0-0.2",
+        lambda r: _deg(r["beta_deg"], -7.0),
+        1,
+        1.0,
+        "t_vt",
+    ),
+    (
+        "rotor_wake_at_tail.csv",
+        "2-I(b)",
+        lambda r: r["speed_kt"].strip()[:1].isdigit(),  # not the "> 140" band
+        lambda r: _deg(15.0, r["alpha_deg"]) + (float(r["speed_kt"]) * _KT,),
+        0,
+        1.0,
+        "t_tail_flow",
+    ),
+    (
+        "controls.csv",
+        "8a-V",
+        lambda r: r["rigging"] == "present (low rate)",
+        lambda r: _deg(r["mast_angle_deg"]) + (100.0 * _KT,),
+        5,
+        DEG,
+        "t_mast_schedule",
+    ),
+]
+
+
+@pytest.mark.parametrize("case", _MERGED_CELLS, ids=[f"{c[1]}->{c[6]}" for c in _MERGED_CELLS])
+def test_merged_tables_reproduce_their_parts_printed_cells(p64, case):
+    fname, table, keep, coords, chan, factor, name = case
+    with open(DATA_DIR / "gtrs" / fname, newline="", encoding="utf-8") as fh:
+        rows = [
+            r
+            for r in csv.DictReader(fh)
+            if r["table"] == table
+            and r["status"] == "transcribed"
+            and r["value"].strip()
+            and (keep is None or keep(r))
+        ]
+    assert len(rows) >= 4
+    xy = np.array([coords(r) for r in rows])
+    got = look64(getattr(p64, name), *xy.T)[:, chan]
+    want = np.array([float(r["value"]) for r in rows]) * factor
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

@@ -229,14 +229,19 @@ def test_table_axes_of_a_table_with_channels():
 
 
 def _merge_case():
-    """Three tables over (x, y) read at once: one over both (x printed in 5-unit steps, y in
-    2's), one over x alone on another range and step (10's, from -10), one over y alone with
-    two channels (4's); units scaled by 0.1 on x as from printed degrees to SI."""
+    """Tables over (x, y) read at once: one over both (x printed in 5-unit steps, y in 2's), one
+    over x alone on another range and step (10's, from -10), one over y alone with two
+    channels (4's), one with its axes the other way round and a 2 x 2 block of channels, one
+    with a single point in x; x scaled by 0.1 as from printed degrees to SI."""
     rng = np.random.default_rng(5)
     both = ([[0.0, 5, 10, 20, 30], [0.0, 2, 4, 6]], rng.normal(size=(5, 4)), [0.1, 1.0], (0, 1))
     x_only = ([[-10.0, 0, 10, 20, 40]], rng.normal(size=5), [0.1], (0,))
     y_only = ([[-4.0, 0, 4, 8]], rng.normal(size=(4, 2)), [1.0], (1,))
-    return [both, x_only, y_only]
+    # Axes in the other order (printed y first) with a 2 x 2 block of channels.
+    swapped = ([[0.0, 4, 8], [0.0, 10, 20]], rng.normal(size=(3, 3, 2, 2)), [1.0, 0.1], (1, 0))
+    # A one-point axis (constant in x, its point off the others' grid) with y.
+    one_point = ([[0.33], [0.0, 2, 4]], rng.normal(size=(1, 3)), [1.0, 1.0], (0, 1))
+    return [both, x_only, y_only, swapped, one_point]
 
 
 def test_a_merged_table_looks_up_what_its_parts_do():
@@ -253,11 +258,14 @@ def test_a_merged_table_looks_up_what_its_parts_do():
             np.asarray(lookup(singles[0], gx, gy))[:, None],
             np.asarray(lookup(singles[1], gx))[:, None],
             np.asarray(lookup(singles[2], gy)),
+            np.asarray(lookup(singles[3], gy, gx)).reshape(-1, 4),
+            np.asarray(lookup(singles[4], gx, gy))[:, None],
         ]
-    assert [s.stop - s.start for s in sl] == [1, 1, 2]
+    assert [s.stop - s.start for s in sl] == [1, 1, 2, 4, 1]
     for s, w in zip(sl, want, strict=True):
         np.testing.assert_allclose(got[:, s], w, rtol=1e-12, atol=1e-12)
-    # Its grids hold every part's points: x from -1 to 4 in 0.5 steps, y from -4 to 8 in 2's.
+    # Its grids hold every part's points (the one-point axis adds none): x from -1 to 4 in 0.5
+    # steps, y from -4 to 8 in 2's.
     ax = table_axes(merged)
     np.testing.assert_allclose(ax[0], np.arange(-1.0, 4.01, 0.5), atol=1e-12)
     np.testing.assert_allclose(ax[1], np.arange(-4.0, 8.01, 2.0), atol=1e-12)

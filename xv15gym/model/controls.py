@@ -55,13 +55,13 @@ def mix(p: Params, c: Controls, mast: Array, cas: Array, gov_collective: Array) 
     # the conversion rate (8a-V).
     g = lookup(p.t_mast_schedule, mast, cas)
     d_ln = x_ln - p.long_stick_neutral
-    b1 = jnp.clip(g[0] * d_ln, -p.long_cyclic_limit, p.long_cyclic_limit)
+    b1 = jnp.clip(g[..., 0] * d_ln, -p.long_cyclic_limit, p.long_cyclic_limit)
     # Table 8a-IV's theta0_LL is the collective's lower stop at 0.75R: the lever's full-down
     # position, below which neither pilot nor governor can drive the blades.
-    th0_free = g[3] + g[2] * x_col + gov_collective
-    th0 = jnp.maximum(th0_free, g[3])
-    dth0 = g[1] * x_lt  # right stick: less pitch on the right rotor
-    db1 = g[4] * x_pd  # right pedal: left disc forward, right disc aft
+    th0_free = g[..., 3] + g[..., 2] * x_col + gov_collective
+    th0 = jnp.maximum(th0_free, g[..., 3])
+    dth0 = g[..., 1] * x_lt  # right stick: less pitch on the right rotor
+    db1 = g[..., 4] * x_pd  # right pedal: left disc forward, right disc aft
     zero = jnp.zeros_like(th0)
     swash = jnp.stack(
         [
@@ -78,6 +78,6 @@ def mix(p: Params, c: Controls, mast: Array, cas: Array, gov_collective: Array) 
         surfaces=jnp.stack([elev, ail, rud]),
         pla=pla,
         long_stick_m=x_ln,
-        at_lower_stop=th0_free <= g[3],
-        conversion_rate=g[5],
+        at_lower_stop=th0_free <= g[..., 3],
+        conversion_rate=g[..., 5],
     )

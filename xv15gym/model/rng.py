@@ -75,7 +75,7 @@ def normal(key: jax.Array, n: int, dtype=None) -> jax.Array:
         Array of shape (n,).
     """
     # JAX's canonical dtype: None is its default float, float64 without x64 is float32.
-    dtype = np.dtype(jax.dtypes.canonicalize_dtype(jnp.float_ if dtype is None else dtype))
+    dtype = np.dtype(jax.dtypes.canonicalize_dtype(float if dtype is None else dtype))
     data = _threefry_key_data(key)
     if data is None or dtype not in (np.float32, np.float64):
         return jax.random.normal(key, (n,), dtype)

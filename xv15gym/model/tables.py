@@ -7,7 +7,8 @@ interpolation on that grid is then identical to multilinear interpolation on the
 breakpoints (a multilinear function restricted to a sub-cell is multilinear), and a lookup at run
 time is index arithmetic: no search, no branches. Where no common step exists within the size
 budget, the finest allowed uniform grid is used and a warning says so (none of the bundled
-tables needs it).
+tables needs it); tables merged into one (``make_merged_table``) must share a grid exactly, or
+the merge raises.
 
 Lookups clamp to the table edges (GTRS practice: tables are held constant beyond their range).
 """
@@ -347,24 +348,29 @@ def make_merged_table(
 
 
 def _union_grid(grids: Sequence[np.ndarray], axis: int) -> np.ndarray:
-    """The coarsest uniform grid through every point of the uniform ``grids`` (SI units)."""
-    pts = np.concatenate([np.asarray(g, dtype=np.float64) for g in grids])
-    lo, hi = float(pts.min()), float(pts.max())
-    steps = [float(g[1] - g[0]) for g in grids if g.size > 1]
-    if not steps:
-        if hi - lo > 1e-12 * max(1.0, abs(hi)):
+    """A uniform grid through every point of the uniform ``grids`` (SI units): the coarsest
+    whose step is the finest grid's divided by an integer. A one-point grid (a part constant
+    along the axis) only counts where no part has more points there."""
+    multi = [np.asarray(g, dtype=np.float64) for g in grids if g.size > 1]
+    if not multi:
+        pts = np.concatenate([np.asarray(g, dtype=np.float64) for g in grids])
+        if float(pts.max() - pts.min()) > 1e-12 * max(1.0, float(np.abs(pts).max())):
             raise ValueError(f"merged axis {axis}: one-point tables at different points")
-        return np.array([lo])
-    base = min(steps)
-    for k in range(1, 13):
+        return pts[:1]
+    pts = np.concatenate(multi)
+    lo, hi = float(pts.min()), float(pts.max())
+    base = min(float(g[1] - g[0]) for g in multi)
+    k = 1
+    while int(round((hi - lo) / (base / k))) + 1 <= _MAX_POINTS_PER_AXIS:
         step = base / k
         q = (pts - lo) / step
         if np.allclose(q, np.round(q), rtol=0.0, atol=1e-6):
-            n = int(round((hi - lo) / step)) + 1
-            if n <= _MAX_POINTS_PER_AXIS:
-                return lo + step * np.arange(n)
-            break
-    raise ValueError(f"merged axis {axis}: the tables' grids share no uniform grid")
+            return lo + step * np.arange(int(round((hi - lo) / step)) + 1)
+        k += 1
+    raise ValueError(
+        f"merged axis {axis}: the tables' grids share no uniform grid of at most "
+        f"{_MAX_POINTS_PER_AXIS} points"
+    )
 
 
 def _resample_axis(v: np.ndarray, axis: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:

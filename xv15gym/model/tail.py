@@ -57,7 +57,8 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     eps = lookup(p.t_wing_eps, u.alpha_wing, u.mast, u.flap)
     # Rotor wake at the tail (2-I) and the tail's dynamic-pressure ratios in helicopter mode
     # (5-V(a)) and from mast 30 deg (5-V(c)), one lookup (params: t_tail_flow).
-    wake_ratio, q_heli, q_conv = lookup(p.t_tail_flow, u.mast, alpha_f, u.airspeed)
+    flow = lookup(p.t_tail_flow, u.mast, alpha_f, u.airspeed)
+    wake_ratio, q_heli, q_conv = flow[..., 0], flow[..., 1], flow[..., 2]
     w_wake = wake_ratio * u.v_induced_mean
     # Downwash and wake both move the air down at the tail: the tail moves up relative to it.
     speed_h = norm3(v_h, 1e-6)
@@ -73,7 +74,8 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     wq = jnp.clip(u.mast / p.ht_q_conv_mast0, 0.0, 1.0)
     q_ratio = (1.0 - wq) * q_heli + wq * q_conv
     q_h = 0.5 * u.rho * dot3(v_h, v_h) * q_ratio
-    cl_h, cd_h = lookup(p.t_ht, alpha_h, u.elevator)  # Tables 5-I, 5-III
+    c_h = lookup(p.t_ht, alpha_h, u.elevator)  # Tables 5-I, 5-III
+    cl_h, cd_h = c_h[..., 0], c_h[..., 1]
     f_h = lift_drag_force(v_h, q_h * p.htail_area * cl_h, q_h * p.htail_area * cd_h)
     m_h = jnp.cross(arm_h, f_h)
     # Vertical tails (left and right fins).
@@ -85,7 +87,8 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
         _, beta_v, sp_v = flow_angles(v_v)
         q_v = 0.5 * u.rho * dot3(v_v, v_v)
         beta_eff = beta_v * sw
-        cy, cd = lookup(p.t_vt, beta_eff, u.rudder)  # Tables 6-I, 6-III
+        c_v = lookup(p.t_vt, beta_eff, u.rudder)  # Tables 6-I, 6-III
+        cy, cd = c_v[..., 0], c_v[..., 1]
         z = jnp.zeros((), dt)
         f = jnp.stack([z, -q_v * p.vtail_area * cy, z]) - q_v * p.vtail_area * cd * v_v / sp_v
         return f, jnp.cross(arm, f)
