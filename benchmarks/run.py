@@ -63,18 +63,24 @@ def _flat_wall(p, x, c, env, key, cfg, n: int, info: dict | None = None) -> floa
     if info is not None:
         info["compile_s"] = time.perf_counter() - t0
         info.update(kernel_counts(compiled.as_text()))
-    v = f(flat, key)
-    jax.block_until_ready(v)
-    # Five blocks of n / 5 steps, the median block scaled to n: a burst of load from elsewhere
-    # on a shared machine moves one block, not the figure.
+    return _median_wall(f, flat, key, n)
+
+
+def _median_wall(f, x, key, n: int) -> float:
+    """Wall seconds for ``n`` calls ``x = f(x, key)`` after one untimed call: five blocks of
+    n / 5 calls, the median block scaled to n (a burst of load from elsewhere on a shared
+    machine moves one block, not the figure)."""
+    x = f(x, key)
+    jax.block_until_ready(x)
+    m = max(1, n // 5)
     blocks = []
     for _ in range(5):
         t0 = time.perf_counter()
-        for _ in range(max(1, n // 5)):
-            v = f(v, key)
-        jax.block_until_ready(v)
+        for _ in range(m):
+            x = f(x, key)
+        jax.block_until_ready(x)
         blocks.append(time.perf_counter() - t0)
-    return sorted(blocks)[2] * n / max(1, n // 5)
+    return sorted(blocks)[2] * n / m
 
 
 def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
@@ -96,17 +102,11 @@ def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
 
 
 def _pytree_wall(p, x, c, env, key, cfg, n: int) -> float:
-    """Wall seconds for ``n`` steps through the ``State`` pytree (a buffer per member per call)."""
+    """Wall seconds for ``n`` steps through the ``State`` pytree (a buffer per member per call),
+    timed as :func:`_flat_wall` times the flat vector."""
     from xv15gym.model.integrate import step
 
-    f = jax.jit(lambda x, k: step(p, x, c, env, k, cfg)[0])
-    x = f(x, key)
-    jax.block_until_ready(x.vel_body)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        x = f(x, key)
-    jax.block_until_ready(x.vel_body)
-    return time.perf_counter() - t0
+    return _median_wall(jax.jit(lambda x, k: step(p, x, c, env, k, cfg)[0]), x, key, n)
 
 
 def _one_core_figures(quick: bool) -> dict:

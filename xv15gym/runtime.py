@@ -120,16 +120,17 @@ def one_core_runtime(cpu: int | None = None) -> int | None:
         jax.devices()
     finally:
         os.sched_setaffinity(0, allowed)
-    if jax.default_backend() == "cpu" and not runtime_threads_on(cpu):
+    backend = jax.default_backend()
+    if backend == "cpu" and not runtime_threads_on(cpu):
         warnings.warn(
             f"one_core_runtime: JAX's CPU pool worker is not on CPU {cpu} only (its backends "
             "may have existed already, or this JAX version names its threads otherwise)",
             stacklevel=2,
         )
         return None
-    if jax.default_backend() != "cpu":
+    if backend != "cpu":
         warnings.warn(
-            f"one_core_runtime: JAX runs on {jax.default_backend()}, not the CPU; its CPU "
+            f"one_core_runtime: JAX runs on {backend}, not the CPU; its CPU "
             f"runtime threads are on CPU {cpu}",
             stacklevel=2,
         )

@@ -246,9 +246,35 @@ def resample(
             raise ValueError(f"axis {axis} breakpoints are not strictly increasing: {pts}")
         grid, _ = uniform_axis(pts)
         if pts.size > 1:
-            vals = np.apply_along_axis(lambda v, g=grid, p=pts: np.interp(g, p, v), axis, vals)
+            vals = _interp_axis(vals, axis, pts, grid)
         new_axes.append(grid)
     return new_axes, vals
+
+
+def _interp_axis(vals: np.ndarray, axis: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """``vals`` (on the points ``src`` along ``axis``) interpolated linearly onto ``dst``, held
+    at the end values beyond ``src`` (``np.interp``; one point gives a constant)."""
+    return np.apply_along_axis(lambda v: np.interp(dst, src, v), axis, vals)
+
+
+def _scaled_uniform(
+    axes: Sequence[Sequence[float]], values: np.ndarray, scale: Sequence[float] | None
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """:func:`resample` onto uniform axes in the printed units, then the axes scaled to SI."""
+    grids, vals = resample(axes, values)
+    factors = [1.0] * len(grids) if scale is None else list(scale)
+    return [g * f for g, f in zip(grids, factors, strict=True)], vals
+
+
+def _table_on(grids: Sequence[np.ndarray], vals: np.ndarray, dtype) -> Table:
+    """The :class:`Table` of ``vals`` on the uniform SI ``grids``."""
+    x0 = np.array([g[0] for g in grids], dtype=np.float64)
+    inv = np.array([1.0 / (g[1] - g[0]) if g.size > 1 else 0.0 for g in grids], dtype=np.float64)
+    return Table(
+        x0=jnp.asarray(x0, dtype=dtype),
+        inv_dx=jnp.asarray(inv, dtype=dtype),
+        values=jnp.asarray(vals, dtype=dtype),
+    )
 
 
 def make_table(
@@ -266,16 +292,7 @@ def make_table(
         dtype: dtype of the stored arrays.
         scale: factor per axis from the printed unit to SI, applied to the grid after resampling.
     """
-    grids, vals = resample(axes, values)
-    scale = [1.0] * len(grids) if scale is None else list(scale)
-    grids = [g * s for g, s in zip(grids, scale, strict=True)]
-    x0 = np.array([g[0] for g in grids], dtype=np.float64)
-    inv = np.array([1.0 / (g[1] - g[0]) if g.size > 1 else 0.0 for g in grids], dtype=np.float64)
-    return Table(
-        x0=jnp.asarray(x0, dtype=dtype),
-        inv_dx=jnp.asarray(inv, dtype=dtype),
-        values=jnp.asarray(vals, dtype=dtype),
-    )
+    return _table_on(*_scaled_uniform(axes, values, scale), dtype)
 
 
 def make_merged_table(
@@ -308,9 +325,7 @@ def make_merged_table(
     for axes, values, scale, where in parts:
         if len(where) != len(axes) or len(set(where)) != len(where):
             raise ValueError(f"merged axes {tuple(where)} do not map the {len(axes)} table axes")
-        grids, vals = resample(axes, values)
-        factors = [1.0] * len(grids) if scale is None else list(scale)
-        uniform.append(([g * f for g, f in zip(grids, factors, strict=True)], vals, tuple(where)))
+        uniform.append((*_scaled_uniform(axes, values, scale), tuple(where)))
     n_axes = 1 + max(max(w) for _, _, w in uniform)
     union = []
     for k in range(n_axes):
@@ -322,7 +337,7 @@ def make_merged_table(
     for grids, vals, where in uniform:
         v = vals
         for a, g in enumerate(grids):
-            v = _resample_axis(v, a, g, union[where[a]])
+            v = _interp_axis(v, a, g, union[where[a]])
         nd = len(grids)
         n_chan = int(np.prod(v.shape[nd:], dtype=np.int64))
         v = v.reshape(v.shape[:nd] + (n_chan,))
@@ -336,15 +351,7 @@ def make_merged_table(
         blocks.append(v)
         slices.append(slice(start, start + n_chan))
         start += n_chan
-    vals = np.concatenate(blocks, axis=-1)
-    x0 = np.array([g[0] for g in union], dtype=np.float64)
-    inv = np.array([1.0 / (g[1] - g[0]) if g.size > 1 else 0.0 for g in union], dtype=np.float64)
-    table = Table(
-        x0=jnp.asarray(x0, dtype=dtype),
-        inv_dx=jnp.asarray(inv, dtype=dtype),
-        values=jnp.asarray(vals, dtype=dtype),
-    )
-    return table, tuple(slices)
+    return _table_on(union, np.concatenate(blocks, axis=-1), dtype), tuple(slices)
 
 
 def _union_grid(grids: Sequence[np.ndarray], axis: int) -> np.ndarray:
@@ -371,22 +378,6 @@ def _union_grid(grids: Sequence[np.ndarray], axis: int) -> np.ndarray:
         f"merged axis {axis}: the tables' grids share no uniform grid of at most "
         f"{_MAX_POINTS_PER_AXIS} points"
     )
-
-
-def _resample_axis(v: np.ndarray, axis: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """``v`` (grid ``src`` along ``axis``) interpolated linearly onto ``dst``, held at its edge
-    values beyond ``src``; exact copies where a ``dst`` point is a ``src`` point."""
-    if src.size == 1:
-        return np.repeat(v, dst.size, axis=axis)
-    s = np.clip((dst - src[0]) / (src[1] - src[0]), 0.0, src.size - 1.0)
-    near = np.abs(s - np.round(s)) < 1e-9
-    s = np.where(near, np.round(s), s)
-    i = np.clip(np.floor(s).astype(np.int64), 0, src.size - 2)
-    f = s - i
-    shape = [1] * v.ndim
-    shape[axis] = dst.size
-    f = f.reshape(shape)
-    return np.take(v, i, axis=axis) * (1.0 - f) + np.take(v, i + 1, axis=axis) * f
 
 
 def table_axes(table: Table) -> list[np.ndarray]:

@@ -58,7 +58,7 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     # Rotor wake at the tail (2-I) and the tail's dynamic-pressure ratios in helicopter mode
     # (5-V(a)) and from mast 30 deg (5-V(c)), one lookup (params: t_tail_flow).
     flow = lookup(p.t_tail_flow, u.mast, alpha_f, u.airspeed)
-    wake_ratio, q_heli, q_conv = flow[..., 0], flow[..., 1], flow[..., 2]
+    wake_ratio, q_heli, q_conv = jnp.moveaxis(flow, -1, 0)
     w_wake = wake_ratio * u.v_induced_mean
     # Downwash and wake both move the air down at the tail: the tail moves up relative to it.
     speed_h = norm3(v_h, 1e-6)
@@ -75,7 +75,7 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
     q_ratio = (1.0 - wq) * q_heli + wq * q_conv
     q_h = 0.5 * u.rho * dot3(v_h, v_h) * q_ratio
     c_h = lookup(p.t_ht, alpha_h, u.elevator)  # Tables 5-I, 5-III
-    cl_h, cd_h = c_h[..., 0], c_h[..., 1]
+    cl_h, cd_h = jnp.moveaxis(c_h, -1, 0)
     f_h = lift_drag_force(v_h, q_h * p.htail_area * cl_h, q_h * p.htail_area * cd_h)
     m_h = jnp.cross(arm_h, f_h)
     # Vertical tails (left and right fins).
@@ -88,7 +88,7 @@ def tail_loads(p: Params, u: TailInput) -> TailOutput:
         q_v = 0.5 * u.rho * dot3(v_v, v_v)
         beta_eff = beta_v * sw
         c_v = lookup(p.t_vt, beta_eff, u.rudder)  # Tables 6-I, 6-III
-        cy, cd = c_v[..., 0], c_v[..., 1]
+        cy, cd = jnp.moveaxis(c_v, -1, 0)
         z = jnp.zeros((), dt)
         f = jnp.stack([z, -q_v * p.vtail_area * cy, z]) - q_v * p.vtail_area * cd * v_v / sp_v
         return f, jnp.cross(arm, f)
