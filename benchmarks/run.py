@@ -237,6 +237,7 @@ def run_benchmarks(quick: bool = False) -> dict:
     res["single_step_us_default_runtime"] = shared_us
     res["single_realtime_factor_default_runtime"] = n * cfg.dt / wall
     res["physics_substeps_per_step"] = cfg.substeps
+    res["runge_kutta_stages"] = cfg.stages
     res["rotor_azimuths"] = cfg.rotor_azimuths
     # XLA kernel launches per single-instance step and kernels in its program: exact counts
     # (wall-clock figures here wander by some 30 %), see benchmarks/kernels.py.

@@ -196,7 +196,8 @@ def test_bench_quick_json_contract(capsys):
     assert "trim_corridor_s" in rec and rec["trim_corridor_s"] is None
     rates = rec["batched_steps_per_s"]
     assert rates and all(k.isdigit() and v > 0.0 for k, v in rates.items())
-    # The exact counts: one step runs several RK4 stages of a program of a few hundred kernels.
+    # The exact counts: one step runs several Runge-Kutta stages of a program of a few hundred
+    # kernels.
     assert rec["xla_launches_per_step"] > rec["xla_kernels_in_step_program"] > 100
 
 
@@ -222,6 +223,7 @@ def test_sim_climbs_after_the_thrust_lever_step_on_either_rotor_model(
                 assert integ["substeps"] == 2 and integ["rotor_azimuths"] is None
             else:
                 assert integ["substeps"] == 1 and integ["rotor_azimuths"] == 4
+            assert integ["runge_kutta_stages"] == 3
             assert rec["diverged"] is None
             assert 1.0 < rec["max_climb_rate_fpm"] < 3000.0
             assert abs(rec["max_abs_roll_deg"]) < 0.5  # a symmetric input stays wings level

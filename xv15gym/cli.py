@@ -219,6 +219,7 @@ def cmd_sim(args) -> int:
         "integration": {
             "dt_s": config.dt,
             "substeps": config.substeps,
+            "runge_kutta_stages": config.stages,
             "rotor_azimuths": config.rotor_azimuths,  # null: the real blades
         },
         "collective_step": args.collective_step,

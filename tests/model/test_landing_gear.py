@@ -82,25 +82,31 @@ def ground_run():
     ],
     ids=["vertical", "rolling"],
 )
+@pytest.mark.parametrize(
+    "stages, load_tol, height_tol",
+    [(3, 0.05, 0.01), (4, 0.015, 0.002)],
+    ids=["default", "rk4"],
+)
 def test_touchdown_with_the_default_step_matches_1_ms_steps(
-    height, vel_body, omega_body, brake, collective
+    height, vel_body, omega_body, brake, collective, stages, load_tol, height_tol
 ):
-    """The gear's strut, tyre and friction dynamics at the default physics step (20 ms): 3 s
-    from a touchdown against 1 ms steps. Measured: peak load factor 3.70 against 3.65 g
-    (vertical), height within 2 mm, attitude within 0.07 deg, the track within 1.0 cm (rolling,
-    30 m covered; 0.7 cm at 10 ms steps)."""
+    """The gear's strut, tyre and friction dynamics at the default physics step (20 ms, 3
+    Runge-Kutta stages) and with 4 stages: 3 s from a touchdown against 1 ms steps. Measured:
+    peak load factor 3.83 against 3.66 g (vertical; 3.67 g with 4 stages), height within 7 mm
+    (0.7 mm), attitude within 0.06 deg, the track within 0.8 cm (rolling, 30 m covered). The
+    gear is where the third stage costs accuracy (module notes of ``integrate``)."""
     jax.config.update("jax_enable_x64", False)
     p = load_params()
     x0 = _on_the_gear(p, height, vel_body, omega_body)
     sched = _hold(150, brake, collective)
     env, key = calm_environment(), jax.random.PRNGKey(0)
     _, ref = _fly(p, x0, sched, env, key, FINE)
-    _, got = _fly(p, x0, sched, env, key, SimConfig())
+    _, got = _fly(p, x0, sched, env, key, SimConfig(stages=stages))
     ref, got = ({k: np.asarray(v) for k, v in d.items()} for d in (ref, got))
     assert not ref["diverged"].any() and not got["diverged"].any()
     assert ref["nz_g"].max() > 2.0  # a real impact, not a settle
-    assert got["nz_g"].max() == pytest.approx(ref["nz_g"].max(), rel=0.05)
-    assert np.abs(got["altitude_ft"] - ref["altitude_ft"]).max() * U.FT < 0.01
+    assert got["nz_g"].max() == pytest.approx(ref["nz_g"].max(), rel=load_tol)
+    assert np.abs(got["altitude_ft"] - ref["altitude_ft"]).max() * U.FT < height_tol
     for k in ("theta_deg", "phi_deg", "psi_deg"):
         assert np.abs(got[k] - ref[k]).max() < 0.1, k
     assert np.abs(got["north_m"] - ref["north_m"]).max() < 0.02

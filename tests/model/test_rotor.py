@@ -314,3 +314,40 @@ def test_materialised_blade_trigonometry_is_exact():
     _, tangents = jax.jvp(f, (a, b), (b, a))
     np.testing.assert_array_equal(np.asarray(tangents[0]), np.asarray(b))
     np.testing.assert_array_equal(np.asarray(tangents[1]), np.asarray(a))
+
+
+@pytest.mark.parametrize("omega", [50.0, 61.7])
+def test_flap_stiffness_is_the_structural_part_of_the_flap_equations(params32, omega):
+    """``rotor.flap_stiffness`` (the integrator's exactly solved part) is what
+    ``rotor_derivatives`` does without air: the Jacobian of the flap accelerations in
+    (beta0, beta1c, beta1s, their rates) at zero density is -k0 on coning, -k1 on the tilts
+    and the gyroscopic -+2 Omega between the tilts' rates, nothing else."""
+    from xv15gym.model.rotor import flap_stiffness
+
+    rp = params32.rotor
+    psi, w = blade_azimuths(jnp.float32(0.3), rp.n_blades, None, jnp.float32)
+    u = RotorInput(
+        v_hub=jnp.asarray([5.0, -2.0, 1.0], jnp.float32),
+        w_hub=jnp.zeros(3, jnp.float32),
+        theta0=jnp.float32(0.2),
+        a1=jnp.float32(0.01),
+        b1=jnp.float32(-0.02),
+        omega=jnp.float32(omega),
+        rho=jnp.float32(0.0),
+        sound_speed=jnp.float32(A0),
+        psi=psi,
+        weight=w,
+    )
+
+    def acc(q):
+        x = RotorState(beta=q[:3], beta_dot=q[3:], lam=jnp.asarray([0.05, 0.01, 0.0]))
+        return rotor_derivatives(rp, x, u).beta_ddot
+
+    q = jnp.asarray([0.04, 0.01, -0.02, 0.3, -0.2, 0.1], jnp.float32)
+    jac = np.asarray(jax.jacfwd(acc)(q), np.float64)
+    k0, k1 = (float(v) for v in flap_stiffness(rp, jnp.float32(omega)))
+    want = np.zeros((3, 6))
+    want[0, 0], want[1, 1], want[2, 2] = -k0, -k1, -k1
+    want[1, 5], want[2, 4] = -2.0 * omega, 2.0 * omega
+    np.testing.assert_allclose(jac, want, rtol=1e-5, atol=1e-6 * k0)
+    assert 0.0 < k1 < 0.1 * omega**2 < k0  # a soft hub spring; coning stiffer than 1/rev

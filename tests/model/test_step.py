@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 
 from control_design.trim import TrimCondition, sim_state
@@ -26,8 +27,7 @@ from xv15gym.model.integrate import (
     DIVERGENCE_REASONS,
     REAL_BLADES,
     SimConfig,
-    _flat_lawson_rk4,
-    _flat_rk4,
+    _flat_lawson_rk,
     divergence_reason,
     divergence_reasons,
     step,
@@ -37,7 +37,7 @@ from xv15gym.model.types import Controls, calm_environment
 
 F32 = jnp.float32
 STEPS_1S = 50  # env steps of 0.02 s
-DEFAULT_CONFIG = SimConfig()  # dt 0.02 s, one RK4 step, rotors averaged over 4 virtual blades
+DEFAULT_CONFIG = SimConfig()  # dt 0.02 s, one 3-stage step, rotors averaged over 4 blades
 SUBSTEPS_FINE = SimConfig(dt=0.02, substeps=10)
 
 
@@ -51,10 +51,10 @@ def traces():
 
 @pytest.fixture(scope="module")
 def jit_step(traces):
-    """``step`` jitted once; ``traces[substeps]`` counts how often JAX traced it."""
+    """``step`` jitted once; ``traces[substeps, stages]`` counts how often JAX traced it."""
 
     def counted(params, state, controls, env, key, config):
-        traces[config.substeps] += 1
+        traces[config.substeps, config.stages] += 1
         return step(params, state, controls, env, key, config)
 
     f = jax.jit(counted)
@@ -122,7 +122,7 @@ def test_step_traces_once_over_three_calls(
             assert a.dtype == b.dtype and a.shape == b.shape
         assert not bool(info.diverged)
         x = x_new
-    assert traces[DEFAULT_CONFIG.substeps] == 1
+    assert traces[DEFAULT_CONFIG.substeps, DEFAULT_CONFIG.stages] == 1
     assert float(x.time) == pytest.approx(0.06, rel=1e-5)
 
 
@@ -410,20 +410,20 @@ def test_stiff_inflow_in_a_descent_is_integrated_accurately(
     params32, descent_sim, jit_step, env, key
 ):
     """From the 80-kt descent trim (the airframe diverges slowly in pitch, about -10 deg in 2 s):
-    the default step (one RK4 step of 20 ms) and 5 substeps (4 ms) stay within 0.05 deg of pitch
-    and 0.02 m/s of 20 substeps over 2 s (measured 0.002 deg, 5e-4 m/s); so do the real blades at
-    their 10 ms steps (measured 0.0015 deg). Plain RK4 at 4 ms is beyond its stability limit here
-    (3.9 ms) and was 3.2 deg and 2.1 m/s off."""
+    the default step (one 20 ms Lawson step of 3 stages), 4 stages and 5 substeps (4 ms) stay
+    within 0.01 deg of pitch and 0.005 m/s of 20 substeps over 2 s (measured 0.0006 deg,
+    4e-4 m/s by default); the real blades at their 10 ms steps within 0.05 deg. Plain RK4 at 4 ms
+    is beyond its stability limit here (3.9 ms) and was 3.2 deg and 2.1 m/s off."""
     x0, c = descent_sim
     fine, info = fly(jit_step, params32, x0, c, env, key, n=100, config=SimConfig(substeps=20))
     assert not bool(info.diverged)
     ref = motion(fine)
     assert ref["theta"] < -5.0  # a real transient, not a trim hold
-    for cfg in (DEFAULT_CONFIG, SimConfig(substeps=5)):
+    for cfg in (DEFAULT_CONFIG, SimConfig(stages=4), SimConfig(substeps=5)):
         x, info = fly(jit_step, params32, x0, c, env, key, n=100, config=cfg)
         assert not bool(info.diverged)
-        assert abs(motion(x)["theta"] - ref["theta"]) < 0.05
-        assert np.max(np.abs(np.asarray(x.vel_body) - np.asarray(fine.vel_body))) < 0.02
+        assert abs(motion(x)["theta"] - ref["theta"]) < 0.01
+        assert np.max(np.abs(np.asarray(x.vel_body) - np.asarray(fine.vel_body))) < 0.005
     fine_real, _ = fly(
         jit_step, params32, x0, c, env, key, n=100, config=replace(REAL_BLADES, substeps=20)
     )
@@ -471,6 +471,8 @@ def test_the_default_rotor_average_errs_by_a_zero_mean_4_per_rev_ripple(params32
     [
         dict(substeps=0),
         dict(substeps=1.5),
+        dict(stages=2),
+        dict(stages=3.0),
         dict(dt=0.0),
         dict(dt=math.nan),
         dict(rotor_azimuths=2),
@@ -487,35 +489,115 @@ def test_invalid_sim_config_is_rejected(kwargs):
         SimConfig(**kwargs)
 
 
-def test_lawson_step_is_exact_on_a_linear_inflow_and_plain_rk4_without_it():
-    """A stiff linear inflow lam' = b - A lam (eigenvalues -900 and -130, coupled; far beyond
-    RK4's stability at this step) with constant forcing is propagated exactly; with A = 0 the
-    step is classical RK4 on a nonlinear right-hand side."""
-    h = 0.01
-    lam_slice = slice(2, 8)
-    a1 = np.array([[600.0, 400.0, 0.0], [350.0, 430.0, 0.0], [0.0, 0.0, 50.0]])
-    a = np.stack([a1, 0.5 * a1])
+# A stiff coupled inflow (eigenvalues -900 and -130 per rotor) and the structural flap equations
+# at 589 rpm with the data's stiffnesses' order of magnitude (coning 1.55/rev; a soft hub spring).
+_A1 = np.array([[600.0, 400.0, 0.0], [350.0, 430.0, 0.0], [0.0, 0.0, 50.0]])
+_A = np.stack([_A1, 0.5 * _A1])
+_OM, _K0, _K1 = 61.7, (1.55 * 61.7) ** 2, 60.0
+_AT = 2  # where the rotor block (beta, beta_dot, lam: 18 values) starts in the test vector
+
+
+def _flap_matrix():
+    """L of the structural flap equations on (b0, b1c, b1s, b0', b1c', b1s')."""
+    lm = np.zeros((6, 6))
+    lm[:3, 3:] = np.eye(3)
+    lm[3, 0], lm[4, 1], lm[5, 2] = -_K0, -_K1, -_K1
+    lm[4, 5], lm[5, 4] = -2.0 * _OM, 2.0 * _OM
+    return lm
+
+
+def _rotor_rows(v):
+    s = v[_AT : _AT + 18]
+    q = jnp.concatenate([s[:6].reshape(2, 3), s[6:12].reshape(2, 3)], axis=1)
+    return q, s[12:].reshape(2, 3)
+
+
+def _pack(v, q, lam, rest_dot):
+    """The derivative vector: ``rest_dot`` outside the rotor block, (q, lam) rates inside."""
+    rot = jnp.concatenate([q[:, :3].reshape(-1), q[:, 3:].reshape(-1), lam.reshape(-1)])
+    return jnp.concatenate([rest_dot[:_AT], rot, rest_dot[_AT:]])
+
+
+@pytest.mark.parametrize("stages", [3, 4])
+def test_lawson_step_solves_the_rotors_linear_parts_exactly(stages):
+    """Linear inflow lam' = b - A lam and structural flapping q' = L q + g (constant forcing:
+    the coning mode at 96 rad/s and the gimbal's progressing mode at 123 rad/s, |lambda h| up to
+    2.5 at 20 ms, on the edge of or beyond explicit stability) are propagated exactly by one
+    20 ms step; the other states, with no derivative, do not move."""
+    h = 0.02
     b = np.array([[0.3, -0.1, 0.05], [0.1, 0.2, -0.3]])
-    x = jnp.asarray(np.r_[1.0, -2.0, np.linspace(0.1, 0.6, 6), 3.0, 0.5])
+    g = np.array([[50.0, 3.0, -4.0, 0.0, 1.0, 2.0], [40.0, -2.0, 1.0, 0.0, 0.5, -1.0]])
+    lm = _flap_matrix()
+    rng = np.random.default_rng(0)
+    x = jnp.asarray(np.r_[1.0, -2.0, 0.05 * rng.standard_normal(12), np.linspace(0.1, 0.6, 6)])
+    x = jnp.concatenate([x, jnp.asarray([3.0, 0.5])])
 
     def f_lin(v):
-        lam = v[lam_slice].reshape(2, 3)
-        dl = jnp.asarray(b) - jnp.einsum("rij,rj->ri", jnp.asarray(a), lam)
-        return jnp.zeros_like(v).at[lam_slice].set(dl.reshape(-1)), jnp.asarray(a)
+        q, lam = _rotor_rows(v)
+        dq = jnp.einsum("ij,rj->ri", jnp.asarray(lm), q) + jnp.asarray(g)
+        dl = jnp.asarray(b) - jnp.einsum("rij,rj->ri", jnp.asarray(_A), lam)
+        return _pack(v, dq, dl, jnp.zeros(4)), jnp.asarray(_A)
 
-    got = np.asarray(_flat_lawson_rk4(f_lin, x, h, lam_slice))
-    lam0 = np.asarray(x[lam_slice]).reshape(2, 3)
-    want = [
-        np.linalg.solve(a[r], b[r])
-        + scipy.linalg.expm(-h * a[r]) @ (lam0[r] - np.linalg.solve(a[r], b[r]))
-        for r in range(2)
-    ]
-    np.testing.assert_allclose(got[lam_slice].reshape(2, 3), want, rtol=1e-12, atol=1e-14)
-    np.testing.assert_array_equal(np.delete(got, np.r_[2:8]), np.delete(np.asarray(x), np.r_[2:8]))
+    got = _flat_lawson_rk(f_lin, x, h, _AT, (_OM, _K0, _K1), stages)
+    q0, l0 = (np.asarray(a) for a in _rotor_rows(x))
+    gq, gl = (np.asarray(a) for a in _rotor_rows(got))
+    for r in range(2):
+        d = np.linalg.solve(_A[r], b[r])
+        want_l = d + scipy.linalg.expm(-h * _A[r]) @ (l0[r] - d)
+        np.testing.assert_allclose(gl[r], want_l, rtol=1e-12, atol=1e-14)
+        dq = -np.linalg.solve(lm, g[r])
+        want_q = dq + scipy.linalg.expm(h * lm) @ (q0[r] - dq)
+        np.testing.assert_allclose(gq[r], want_q, rtol=1e-11, atol=1e-13)
+    keep = np.r_[0:_AT, _AT + 18 : x.size]
+    np.testing.assert_array_equal(np.asarray(got)[keep], np.asarray(x)[keep])
 
-    def f_nl(v):
-        return jnp.sin(v) * v[::-1] - 0.3 * v
 
-    plain = np.asarray(_flat_rk4(f_nl, x, 0.05))
-    lawson = _flat_lawson_rk4(lambda v: (f_nl(v), jnp.zeros((2, 3, 3))), x, 0.05, lam_slice)
-    np.testing.assert_allclose(np.asarray(lawson), plain, rtol=1e-14, atol=1e-15)
+@pytest.mark.parametrize("stages, order", [(3, 3), (4, 4)])
+def test_lawson_step_converges_at_the_order_of_its_tableau(stages, order):
+    """On a nonlinear system that couples the rotor block (stiff linear parts as above) to the
+    four other states, the error after 0.2 s falls by 2^order per halving of the step from 5 ms
+    down, against an accurate solution (scipy's DOP853): Heun's method is third-order, RK4
+    fourth, also in Lawson form (measured 2.91, 2.98 and 3.9, 4.0). At coarser steps the stiff
+    inflow (|A h| = 18 at 20 ms) holds the observed rate between 2.6 and 3.7, an order reduction
+    of exponential integrators on stiff problems (Hochbruck & Ostermann 2010, sec. 2.5)."""
+    lm = _flap_matrix()
+    x0 = np.r_[0.3, -0.2, np.linspace(-0.05, 0.05, 12), np.linspace(0.02, 0.06, 6), 0.4, -0.1]
+
+    def rhs(xp, v):  # the same field in numpy and JAX
+        q, lam = (xp.stack(a) for a in _rotor_rows_xp(xp, v))
+        rest = xp.concatenate([v[:_AT], v[_AT + 18 :]])
+        dq = (q @ lm.T) + 5.0 * xp.sin(rest[0] + q[:, :1]) * xp.asarray([[0.0, 0, 0, 1, 1, -1]])
+        dl = 0.1 + 0.5 * xp.cos(q[:, :3]) * rest[1] - xp.einsum("rij,rj->ri", _A, lam)
+        dr = xp.stack(
+            [rest[1], -4.0 * xp.sin(rest[0]) + q[0, 1] - lam[1, 0], -rest[2] + rest[3], -rest[3]]
+        )
+        rot = xp.concatenate([q[:, :3].reshape(-1), q[:, 3:].reshape(-1), lam.reshape(-1)])
+        return dq, dl, dr, rot
+
+    def f(v):
+        dq, dl, dr, _ = rhs(jnp, v)
+        return _pack(v, dq, dl, dr), jnp.asarray(_A)
+
+    def f_np(_, v):
+        dq, dl, dr, _ = rhs(np, v)
+        rot = np.concatenate([dq[:, :3].reshape(-1), dq[:, 3:].reshape(-1), dl.reshape(-1)])
+        return np.concatenate([dr[:_AT], rot, dr[_AT:]])
+
+    t_end = 0.2
+    ref = scipy.integrate.solve_ivp(f_np, (0, t_end), x0, method="DOP853", rtol=1e-13, atol=1e-15)
+    errors = []
+    for n in (40, 80, 160):
+        h = t_end / n
+        step1 = jax.jit(lambda v, h=h: _flat_lawson_rk(f, v, h, _AT, (_OM, _K0, _K1), stages))
+        v = jnp.asarray(x0)
+        for _ in range(n):
+            v = step1(v)
+        errors.append(np.abs(np.asarray(v) - ref.y[:, -1]).max())
+    rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(rates - order) < 0.35), (errors, rates)
+
+
+def _rotor_rows_xp(xp, v):
+    s = v[_AT : _AT + 18]
+    q = xp.concatenate([s[:6].reshape(2, 3), s[6:12].reshape(2, 3)], axis=1)
+    return list(q), list(s[12:].reshape(2, 3))

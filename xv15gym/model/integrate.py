@@ -1,44 +1,63 @@
 """Time integration: ``step(params, state, controls, env, key)`` advances one env step.
 
-Fixed-step RK4 over ``substeps`` physics steps inside one ``lax.scan`` (no Python loop under
-``jit``), in Lawson (integrating-factor) form for the rotors' inflow states: their stiff
-mass-flow term, -400 1/s in level helicopter-mode flight at 80 kt and -700 to -1,000 1/s in
-descents at 80-120 kt, is integrated exactly (``_flat_lawson_rk4``); classical RK4 would need
-steps below 2.6-3.9 ms there (at the former default of 4 ms it ran unstable in those descents and
-was 3 deg of pitch off after 2 s). What bounds the step then is the gimbal's progressing flap
-mode (-12 +- 118j 1/s, |lambda h| = 2.4 at 20 ms, inside RK4's stability limit of 2.8) and, on
-the real blades, the 3/rev hub loads: a 3/rev period is 34 ms at 589 rpm, so 20 ms steps sample
-it below its Nyquist rate. In forward flight in helicopter and conversion mode that aliasing was
-the only error of note: on the real blades 1 substep (20 ms) is 0.13 deg of pitch and 0.036 m/s
-off 20 substeps after 2 s in an 80-kt descent and 0.08 deg, 0.047 m/s after a stick step at
-120 kt, nacelle 60 deg; 2 substeps (10 ms) 0.002-0.004 deg. Hover and airplane mode, where the
-flow is axisymmetric, are within 1e-4 deg at either step.
+Fixed-step explicit Runge-Kutta over ``substeps`` physics steps inside one ``lax.scan`` (no Python
+loop under ``jit``), in Lawson (integrating-factor) form for the rotors (``_flat_lawson_rk``): two
+parts of them are solved exactly over each step, their coefficients frozen at its start.
+
+* The inflow's mass-flow relaxation: -400 1/s in level helicopter-mode flight at 80 kt and -700
+  to -1,000 1/s in descents at 80-120 kt. Plain RK4 would need steps below 2.6-3.9 ms there (at
+  the former default of 4 ms it ran unstable in those descents and was 3 deg of pitch off after
+  2 s).
+* The flap equations' structural part (``rotor.flap_stiffness``): the coning mode at 1.55/rev
+  (96 rad/s at 589 rpm) and the gimbal's gyroscopic modes, the progressing one at
+  -12 +- 118j 1/s with its aerodynamic damping: |lambda h| = 1.9 and 2.4 at 20 ms, beyond the
+  stability of a three-stage method on the imaginary axis (1.7) and close to RK4's (2.8).
+
+What the stages integrate then is the airframe, the aerodynamic part of the flapping, the drive
+train, actuators, sensors and gear, and three stages do that as well as four: the default
+(``SimConfig.stages = 3``) is Heun's third-order method, 3 model evaluations per 20 ms step
+(classical RK4, ``stages=4``, in the same Lawson form, takes 4; the step is launch-bound on one
+aircraft and arithmetic-bound in batches, so the cost follows the evaluations). The other bound
+on the step is, on the real blades, the 3/rev hub loads: a 3/rev period is 34 ms at 589 rpm, so
+20 ms steps sample it below its Nyquist rate. In forward flight in helicopter and conversion
+mode that aliasing was the only error of note: on the real blades 1 substep (20 ms) was 0.13 deg
+of pitch and 0.036 m/s off 20 substeps after 2 s in an 80-kt descent and 0.08 deg, 0.047 m/s
+after a stick step at 120 kt, nacelle 60 deg; 2 substeps (10 ms) 0.002-0.004 deg.
 
 So by default (``SimConfig()``) each rotor's blade-element loads are the average over one
 revolution, taken as a quadrature over ``rotor_azimuths = 4`` equally spaced virtual blades (the
 GTRS rotor is a rotor-disc model as well, and trim and linearisation average over 12), and the
-0.02 s env step is one RK4 step (4 model evaluations). The quadrature's error is a zero-mean
-ripple at 4/rev (the blade loads' 4th harmonics), 5-10 times smaller than the real blades'
-3/rev ripple (``test_the_default_rotor_average_errs_by_a_zero_mean_4_per_rev_ripple``); 4 is
-chosen because 4 Omega, 216-247 rad/s at 517-589 rpm, stays 67-98 rad/s clear of the 50 Hz
-step's sampling rate (314 rad/s), so the ripple never aliases into the flight dynamics (5 and 6
-virtual blades would come within 6 and 11 rad/s of it). Measured against 20 substeps of the same
-rotor, float32: 0.0021 deg and 5e-4 m/s in the 80-kt descent over 2 s, 0.0052 deg and
-0.0013 m/s after the 120-kt stick step, under 1e-4 deg in hover and 5e-4 m/s at 170 kt in
-airplane mode (``tests/model/test_step.py``). What the average leaves out, the 3/rev loads'
-rectified effect on the flight path, is 0.05 deg of pitch in 2 s after the 120-kt stick step
-(-8.88 against -8.93 deg). On the gear a 2 m/s touchdown peaks at 3.70 g against 3.65 g with
-1 ms steps, the height within 1 mm; rolling on at 10 m/s the track is within 1 cm after 3 s
-(``tests/model/test_landing_gear.py``). ``REAL_BLADES`` (``SimConfig(substeps=2,
+0.02 s env step is one Lawson step of 3 stages. The quadrature's error is a zero-mean ripple at
+4/rev (the blade loads' 4th harmonics), 5-10 times smaller than the real blades' 3/rev ripple
+(``test_the_default_rotor_average_errs_by_a_zero_mean_4_per_rev_ripple``); 4 is chosen because
+4 Omega, 216-247 rad/s at 517-589 rpm, stays 67-98 rad/s clear of the 50 Hz step's sampling rate
+(314 rad/s), so the ripple never aliases into the flight dynamics (5 and 6 virtual blades would
+come within 6 and 11 rad/s of it). Measured against 20 substeps of 4 stages (float32, 2 s): the
+80-kt descent 0.0006 deg of pitch and 4e-4 m/s (4 stages: 0.0005 deg; the former scheme, RK4
+with only the inflow solved exactly, 0.0021 deg), the 120-kt stick step at nacelle 60 deg
+0.0060 deg and 0.0024 m/s (4 stages 0.0002 deg; former 0.0071), a hover collective step
+0.0002 deg and 5e-4 m/s, a 170-kt airplane-mode stick step 0.0002 deg of roll and 1e-4 m/s
+(``tests/model/test_step.py``). At six trims from hover to 250 kt the one-step map's spectral
+radius is that of the continuous model (exp(max Re lambda h) to 1e-4): no spurious growth. What
+the average leaves out, the 3/rev loads' rectified effect on the flight path, is 0.05 deg of
+pitch in 2 s after the 120-kt stick step (-8.88 against -8.93 deg).
+
+The gear's strut and tyre modes are where the third stage costs most: a 2 m/s touchdown peaks
+at 3.83 g against 3.66 g with 1 ms steps (+4.7 %), the height within 7 mm, the attitude within
+0.03 deg; 4 stages give 3.67 g and 0.7 mm; rolling on at 10 m/s the track is within 0.8 cm
+after 3 s (``tests/model/test_landing_gear.py``). Work that needs touchdown loads to 1 % flies
+``SimConfig(stages=4)`` (a third slower). ``REAL_BLADES`` (``SimConfig(substeps=2,
 rotor_azimuths=None)``) flies the real blades with their 3/rev vibration at 10 ms steps
-(8 evaluations, the former default: about half the speed).
+(6 evaluations, about half the speed).
 Controls, wind and turbulence are held over the env step; the Dryden filter advances once per
-env step. The quaternion is renormalised after the step.
+env step. The quaternion is renormalised after the step. Where the state's leaves differ in
+dtype (not flattenable to one vector), the step is plain RK4 on the pytree (``rk4``).
 """
 
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import NamedTuple
 
 import jax
@@ -51,10 +70,27 @@ from xv15gym.model.fcc import FCCOutputs, fcc_update
 from xv15gym.model.frames import dcm_ned_from_body
 from xv15gym.model.params import Params
 from xv15gym.model.pytree import pytree_dataclass, replace, static_field
+from xv15gym.model.rotor import flap_stiffness
 from xv15gym.model.types import Controls, Environment, State
 from xv15gym.model.vec import mat_vec, norm3, small_sum
 
 Array = jnp.ndarray
+
+
+# Explicit Runge-Kutta tableaux whose stages use the previous stage's slope only, a_{i,i-1} = c_i
+# (nodes c, weights b), as exact fractions: the Lawson form below needs the differences of the
+# nodes as propagator times. Heun's third-order method (Heun 1900; Hairer, Norsett & Wanner,
+# Solving Ordinary Differential Equations I, 2nd ed., sec. II.1) and the classical RK4.
+TABLEAUX = {
+    3: (
+        (Fraction(0), Fraction(1, 3), Fraction(2, 3)),
+        (Fraction(1, 4), Fraction(0), Fraction(3, 4)),
+    ),
+    4: (
+        (Fraction(0), Fraction(1, 2), Fraction(1, 2), Fraction(1)),
+        (Fraction(1, 6), Fraction(1, 3), Fraction(1, 3), Fraction(1, 6)),
+    ),
+}
 
 
 @pytree_dataclass
@@ -63,6 +99,9 @@ class SimConfig:
 
     dt: float = static_field(default=0.02)
     substeps: int = static_field(default=1)
+    # Runge-Kutta stages per physics step (``TABLEAUX``): 3, Heun's third-order method (the
+    # default), or 4, classical RK4; both in Lawson form for the rotors (module notes).
+    stages: int = static_field(default=3)
     # None: each rotor loaded on its three real blades (3/rev hub loads); an integer: that many
     # equally spaced virtual blades, a quadrature of the one-revolution average (module notes).
     rotor_azimuths: int | None = static_field(default=4)
@@ -82,6 +121,11 @@ class SimConfig:
                 )
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValueError(f"SimConfig.substeps must be an integer >= 1: {self.substeps!r}")
+        if not (isinstance(self.stages, int) and self.stages in TABLEAUX):
+            raise ValueError(
+                f"SimConfig.stages must be one of {sorted(TABLEAUX)} (Runge-Kutta stages per "
+                f"physics step): {self.stages!r}"
+            )
         az = self.rotor_azimuths
         if az is not None and not (isinstance(az, int) and az >= 3):
             raise ValueError(
@@ -205,84 +249,192 @@ def _inflow_propagator(a: Array, tau) -> Array:
     )
 
 
-# Lawson RK4 stages: which propagator (0: identity, 1: exp(-A h/2), 2: exp(-A h)) acts on the
-# start value, on the previous stage's slope and on this stage's slope in the final sum.
-_LAWSON_START = (0, 1, 1, 2)
-_LAWSON_PREV = (0, 1, 0, 1)
-_LAWSON_FINAL = (2, 1, 1, 0)
+def _propagator_times(nodes) -> tuple[list, list[int], list[int], list[int]]:
+    """The fractions of a step the Lawson stages propagate over, and for each stage the index
+    among them of its node c_i (the start value), of c_i - c_{i-1} (the previous slope) and of
+    1 - c_i (its slope in the final sum)."""
+    prev = [Fraction(0)] + [nodes[i] - nodes[i - 1] for i in range(1, len(nodes))]
+    final = [1 - c for c in nodes]
+    times = sorted(set(nodes) | set(prev) | set(final))
+    return (
+        times,
+        [times.index(c) for c in nodes],
+        [times.index(c) for c in prev],
+        [times.index(c) for c in final],
+    )
 
 
-def _flat_lawson_rk4(f, x, h, lam_slice: slice):
-    """One Lawson (integrating-factor) RK4 step of x' = f(x) on a flat state vector whose
-    members ``lam_slice`` are the two rotors' inflow states (2 x 3).
+def _flap_propagators(omega: Array, k0: Array, k1: Array, t: Array) -> Array:
+    """exp(L t) of the flap equations' structural part (``rotor.flap_stiffness``) for the times
+    ``t`` (nt,), as (nt, 6, 6) matrices on (beta0, beta1c, beta1s, beta0', beta1c', beta1s').
+
+    Coning b0'' = -k0 b0 is a harmonic oscillator at w0 = sqrt(k0). The tilt z = b1c + i b1s
+    obeys z'' = 2 i Omega z' - k1 z; with z = e^{i Omega t} u, u'' = -W^2 u, W^2 = Omega^2 + k1,
+    so z(t) = e^{i Omega t} [(C - i Omega S / W) z0 + (S / W) z0'] and
+    z'(t) = e^{i Omega t} [-(k1 S / W) z0 + (C + i Omega S / W) z0'] (C = cos W t,
+    S = sin W t); a complex factor a + i b acts on (b1c, b1s) as [[a, -b], [b, a]]."""
+    w0 = jnp.sqrt(k0)
+    w0s = jnp.where(w0 == 0.0, 1.0, w0)
+    cw, sw = jnp.cos(w0 * t), jnp.sin(w0 * t)
+    sw_w0 = jnp.where(w0 == 0.0, t, sw / w0s)  # sin(w0 t) / w0, t without stiffness
+    w = jnp.sqrt(omega * omega + k1)
+    c, s_w = jnp.cos(w * t), jnp.sin(w * t) / w
+    co, so = jnp.cos(omega * t), jnp.sin(omega * t)
+    oc = omega * s_w
+    a_r, a_i = co * c + so * oc, so * c - co * oc  # e^{i Omega t} (C - i Omega S / W)
+    b_r, b_i = co * s_w, so * s_w  # e^{i Omega t} S / W
+    g_r, g_i = -k1 * b_r, -k1 * b_i  # e^{i Omega t} (-k1 S / W)
+    d_r, d_i = co * c - so * oc, so * c + co * oc  # e^{i Omega t} (C + i Omega S / W)
+    z = jnp.zeros_like(t)
+    rows = (
+        (cw, z, z, sw_w0, z, z),
+        (z, a_r, -a_i, z, b_r, -b_i),
+        (z, a_i, a_r, z, b_i, b_r),
+        (-w0 * sw, z, z, cw, z, z),
+        (z, g_r, -g_i, z, d_r, -d_i),
+        (z, g_i, g_r, z, d_i, d_r),
+    )
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def _flat_lawson_rk(f, x, h, rotor_at: int, flap: tuple[Array, Array, Array], stages: int = 3):
+    """One Lawson (integrating-factor) Runge-Kutta step of x' = f(x) on a flat state vector
+    whose members ``x[rotor_at:rotor_at + 18]`` are the rotors' flap states, flap rates and
+    inflow states (beta, beta_dot, lam, each (2, 3)).
 
     ``f`` returns the derivative and the rotors' inflow matrices A (lam' = forcing - A lam, see
-    ``RotorOutput.inflow_matrix``). A and the quasi-steady inflow d = lam + A^-1 lam' are taken
-    at the step's start; the relaxation lam - d -> exp(-A t) (lam - d) is integrated exactly and
-    RK4 integrates the rest, lam' + A (lam - d), which vanishes at the start and at a steady
-    state (so a trim stays a fixed point, and a stiff mode's forced response is not left to
-    RK4's quadrature). Classical RK4 where A = 0. Why: the inflow's mass-flow term is the
-    model's stiffest part, -400 1/s in level helicopter-mode flight at 80 kt and -700 to
-    -1,000 1/s in descents at 80-120 kt (wake skew near its 75-deg limit), beyond plain RK4's
-    stability (2.79 / |lambda|) at 4 ms steps, let alone the default 10 ms; without it the
-    fastest mode left is the gimbal's progressing flap mode (-12 +- 118j 1/s). Lawson form:
-    Hochbruck & Ostermann, Exponential integrators, Acta Numerica 19 (2010), sec. 2.5.
+    ``RotorOutput.inflow_matrix``); ``flap`` is (Omega, k0, k1) at the step's start
+    (``rotor.flap_stiffness``). Two parts of the rotors are solved exactly over the step, with
+    their coefficients frozen at its start: the inflow's relaxation (-A) and the flap equations'
+    structural part L (the harmonic coning mode and the gimbal's gyroscopic modes, see
+    ``_flap_propagators``). With M = A on the inflow and M = -L on the flap states, and the
+    quasi-steady point d = z + M^-1 z' at the start, z - d -> exp(-M t) (z - d) is integrated
+    exactly and the Runge-Kutta stages integrate the rest, z' + M (z - d), which vanishes at the
+    start and at a steady state (so a trim stays a fixed point, and a stiff mode's forced
+    response is not left to the quadrature). ``stages`` picks the tableau (``TABLEAUX``: 3,
+    Heun's third-order method; 4, the classical RK4). Why: the inflow's mass-flow term reaches
+    -1,000 1/s and the gimbal's progressing mode sits at -12 +- 118j 1/s, beyond or at the edge
+    of explicit stability at a 20 ms step (RK4's reaches 2.8 / |lambda|, a three-stage method's
+    1.7 on the imaginary axis); with both solved exactly, what the stages see is the airframe,
+    the aerodynamic part of the flapping and the actuator and gear dynamics, which three stages
+    integrate as well as four (module notes). Lawson form: Hochbruck & Ostermann, Exponential
+    integrators, Acta Numerica 19 (2010), sec. 2.5.
     """
-    nodes = jnp.asarray(_RK4_NODES, x.dtype)
-    weights = jnp.asarray(_RK4_WEIGHTS, x.dtype)
-    xs = (
-        nodes,
-        weights,
-        jnp.asarray(_LAWSON_START),
-        jnp.asarray(_LAWSON_PREV),
-        jnp.asarray(_LAWSON_FINAL),
-        jnp.arange(4),
-    )
-    lo, hi = lam_slice.start, lam_slice.stop
-    # The inflow states travel apart from the rest (no scatter into the flat vector per stage).
-    x_a, x_l, x_b = x[:lo], x[lo:hi].reshape(2, 3), x[hi:]
+    nodes, weights = TABLEAUX[stages]
+    times, i_start, i_prev, i_final = _propagator_times(nodes)
+    t = jnp.asarray([float(v) for v in times], x.dtype) * h
+    lo, hi = rotor_at, rotor_at + 18
+    # The rotor states travel apart from the rest (no scatter into the flat vector per stage):
+    # flap states as (2, 6) rows (beta0, beta1c, beta1s, rates), inflow as (2, 3).
+    x_a, x_s, x_b = x[:lo], x[lo:hi], x[hi:]
+    q0 = jnp.concatenate([x_s[:6].reshape(2, 3), x_s[6:12].reshape(2, 3)], axis=1)
+    l0 = x_s[12:].reshape(2, 3)
+    om, k0, k1 = flap
+    pf = _flap_propagators(om, k0, k1, t)  # the same for both rotors
 
-    def apply(prop, lam):  # (2, 3, 3) @ (2, 3) as explicit sums (no dot kernel)
+    def apply_l(prop, lam):  # (2, 3, 3) @ (2, 3) as explicit sums (no dot kernel)
         return small_sum(prop * lam[:, None, :], axis=-1)
 
-    def props(a):
-        eye = jnp.broadcast_to(jnp.eye(3, dtype=x.dtype), (2, 3, 3))
-        return jnp.stack([eye, _inflow_propagator(a, 0.5 * h), _inflow_propagator(a, h)])
+    def apply_q(prop, q):  # (6, 6) @ (2, 6)
+        return small_sum(prop[None] * q[:, None, :], axis=-1)
 
-    def first(a, dl):
-        # Propagators of this A and the quasi-steady inflow d = lam + A^-1 lam' at the start
-        # (the (lambda0, lambda1c) block inverted in closed form).
-        # Where A is zero (plain RK4) d only needs to be finite: the shift then cancels.
+    def m_q(q):  # M q = -L q on the flap rows
+        return jnp.stack(
+            [
+                -q[:, 3],
+                -q[:, 4],
+                -q[:, 5],
+                k0 * q[:, 0],
+                k1 * q[:, 1] + 2.0 * om * q[:, 5],
+                k1 * q[:, 2] - 2.0 * om * q[:, 4],
+            ],
+            axis=1,
+        )
+
+    def props_l(a):
+        eye = jnp.broadcast_to(jnp.eye(3, dtype=x.dtype), (2, 3, 3))
+        return jnp.stack([eye if v == 0 else _inflow_propagator(a, float(v) * h) for v in times])
+
+    def first(a, dl, dq):
+        # Propagators of this A and the quasi-steady points d = z + M^-1 z' at the start (the
+        # inflow's (lambda0, lambda1c) block inverted in closed form). Where A or a stiffness
+        # is zero d only needs to be finite: the shift then cancels.
         det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
         det = jnp.where(det == 0.0, 1.0, det)
         a22 = jnp.where(a[:, 2, 2] == 0.0, 1.0, a[:, 2, 2])
         s0 = (a[:, 1, 1] * dl[:, 0] - a[:, 0, 1] * dl[:, 1]) / det
         s1 = (a[:, 0, 0] * dl[:, 1] - a[:, 1, 0] * dl[:, 0]) / det
-        return a, props(a), x_l + jnp.stack([s0, s1, dl[:, 2] / a22], axis=-1)
+        d_l = l0 + jnp.stack([s0, s1, dl[:, 2] / a22], axis=-1)
+        # Flap: d = q - L^-1 q' (the rates' part is zero in the model, where the angles'
+        # derivatives are the rates).
+        k0s = jnp.where(k0 == 0.0, 1.0, k0)
+        k1s = jnp.where(k1 == 0.0, 1.0, k1)
+        d_q = jnp.concatenate(
+            [
+                jnp.stack(
+                    [
+                        q0[:, 0] + dq[:, 3] / k0s,
+                        q0[:, 1] + (dq[:, 4] + 2.0 * om * dq[:, 2]) / k1s,
+                        q0[:, 2] + (dq[:, 5] - 2.0 * om * dq[:, 1]) / k1s,
+                    ],
+                    axis=1,
+                ),
+                q0[:, 3:] - dq[:, :3],
+            ],
+            axis=1,
+        )
+        return a, props_l(a), d_l, d_q
+
+    xs = (
+        jnp.asarray([float(c) for c in nodes], x.dtype),
+        jnp.asarray([float(b) for b in weights], x.dtype),
+        jnp.asarray(i_start),
+        jnp.asarray(i_prev),
+        jnp.asarray(i_final),
+        jnp.arange(len(nodes)),
+    )
 
     def stage(carry, cw):
-        # A, its propagators and d come from the first stage (identities and d = lam before it).
-        acc, k_prev, a_frozen, pr, d = carry
-        c, w, i_start, i_prev, i_final, i = cw
-        ka, kl, kb = k_prev
-        y_l = d + apply(pr[i_start], x_l - d) + (c * h) * apply(pr[i_prev], kl)
-        y = jnp.concatenate([x_a + (c * h) * ka, y_l.reshape(-1), x_b + (c * h) * kb])
+        # A, its propagators and d come from the first stage (identities and d = z before it).
+        acc, k_prev, a_frozen, pr, d_l, d_q = carry
+        c, w, i_s, i_p, i_f, i = cw
+        ka, kq, kl, kb = k_prev
+        y_l = d_l + apply_l(pr[i_s], l0 - d_l) + (c * h) * apply_l(pr[i_p], kl)
+        y_q = d_q + apply_q(pf[i_s], q0 - d_q) + (c * h) * apply_q(pf[i_p], kq)
+        y = jnp.concatenate(
+            [
+                x_a + (c * h) * ka,
+                y_q[:, :3].reshape(-1),
+                y_q[:, 3:].reshape(-1),
+                y_l.reshape(-1),
+                x_b + (c * h) * kb,
+            ]
+        )
         dy, a_new = f(y)
-        dl = dy[lo:hi].reshape(2, 3)
-        a_use, pr, d = jax.lax.cond(i == 0, lambda: first(a_new, dl), lambda: (a_frozen, pr, d))
-        k = (dy[:lo], dl + apply(a_use, y_l - d), dy[hi:])
+        ds = dy[lo:hi]
+        dq = jnp.concatenate([ds[:6].reshape(2, 3), ds[6:12].reshape(2, 3)], axis=1)
+        dl = ds[12:].reshape(2, 3)
+        a_use, pr, d_l, d_q = jax.lax.cond(
+            i == 0, lambda: first(a_new, dl, dq), lambda: (a_frozen, pr, d_l, d_q)
+        )
+        k = (dy[:lo], dq + m_q(y_q - d_q), dl + apply_l(a_use, y_l - d_l), dy[hi:])
         acc = (
             acc[0] + (w * h) * k[0],
-            acc[1] + (w * h) * apply(pr[i_final], k[1]),
-            acc[2] + (w * h) * k[2],
+            acc[1] + (w * h) * apply_q(pf[i_f], k[1]),
+            acc[2] + (w * h) * apply_l(pr[i_f], k[2]),
+            acc[3] + (w * h) * k[3],
         )
-        return (acc, k, a_use, pr, d), None
+        return (acc, k, a_use, pr, d_l, d_q), None
 
-    zero = (jnp.zeros_like(x_a), jnp.zeros_like(x_l), jnp.zeros_like(x_b))
+    zero = (jnp.zeros_like(x_a), jnp.zeros_like(q0), jnp.zeros_like(l0), jnp.zeros_like(x_b))
     a0 = jnp.zeros((2, 3, 3), x.dtype)
-    (acc, _, _, pr, d), _ = jax.lax.scan(stage, (zero, zero, a0, props(a0), x_l), xs)
-    lam = d + apply(pr[2], x_l - d) + acc[1]
-    return jnp.concatenate([x_a + acc[0], lam.reshape(-1), x_b + acc[2]])
+    init = (zero, zero, a0, props_l(a0), l0, q0)
+    (acc, _, _, pr, d_l, d_q), _ = jax.lax.scan(stage, init, xs)
+    q = d_q + apply_q(pf[-1], q0 - d_q) + acc[1]
+    lam = d_l + apply_l(pr[-1], l0 - d_l) + acc[2]
+    return jnp.concatenate(
+        [x_a + acc[0], q[:, :3].reshape(-1), q[:, 3:].reshape(-1), lam.reshape(-1), x_b + acc[3]]
+    )
 
 
 def _member_slice(tree, name: str) -> slice:
@@ -343,14 +495,19 @@ def step(
     if _uniform_dtype(state):
         # Substeps on the flattened state (one carried buffer instead of one per member).
         flat, unravel = ravel_pytree(state)
-        lam_slice = _member_slice(state, "lam")
+        rotor_at = _member_slice(state, "beta").start
+        if _member_slice(state, "lam").stop != rotor_at + 18:  # the layout _flat_lawson_rk reads
+            raise AssertionError("State: beta, beta_dot and lam must be consecutive members")
+        speed_at = _member_slice(state, "rotor_speed").start
 
         def fv(v):
             dx, out = derivatives(params, unravel(v), controls, env, gust, n_average=n_az)
             return ravel_pytree(dx)[0], out.inflow_matrix
 
         def body(v, _):
-            return _flat_lawson_rk4(fv, v, h, lam_slice), None
+            om = jnp.maximum(v[speed_at], 1.0)
+            k0, k1 = flap_stiffness(params.rotor, om)
+            return _flat_lawson_rk(fv, v, h, rotor_at, (om, k0, k1), config.stages), None
 
         flat, _ = jax.lax.scan(body, flat, None, length=config.substeps)
         new = unravel(flat)

@@ -108,6 +108,19 @@ class RotorOutput(NamedTuple):
     inflow_matrix: Array
 
 
+def flap_stiffness(p: RotorParams, omega: Array) -> tuple[Array, Array]:
+    """The structural stiffnesses of the flap equations in ``rotor_derivatives``, 1/s^2: coning
+    k0 = nu0^2 Omega^2 (centrifugal plus yoke flexure, about the precone) and tilt
+    k1 = K_hub / (N I_b / 2) (the hub spring: the tilt's centrifugal stiffness cancels in the
+    non-rotating frame). With them the flap equations' structural part is
+    beta0'' = -k0 beta0 and z'' = 2 i Omega z' - k1 z for z = beta1c + i beta1s, the gimbal's
+    progressing and regressing modes i (Omega +- sqrt(Omega^2 + k1)). The integrator solves that
+    part exactly (``integrate``); ``tests/model/test_rotor.py`` checks it against
+    ``rotor_derivatives``. Omega is floored at 1 rad/s as there."""
+    om = jnp.maximum(omega, 1.0)
+    return p.coning_nu2 * om * om, p.hub_spring / (0.5 * p.n_blades * p.blade_inertia)
+
+
 def _wrap(a: Array) -> Array:
     """Angle wrapped to [-pi, pi) without trigonometric calls."""
     return a - 2.0 * _PI * jnp.floor((a + _PI) / (2.0 * _PI))
