@@ -82,19 +82,17 @@ def ground_run():
     ],
     ids=["vertical", "rolling"],
 )
-@pytest.mark.parametrize(
-    "stages, load_tol, height_tol",
-    [(3, 0.05, 0.01), (4, 0.015, 0.002)],
-    ids=["default", "rk4"],
-)
+@pytest.mark.parametrize("stages", [3, 4], ids=["default", "rk4"])
 def test_touchdown_with_the_default_step_matches_1_ms_steps(
-    height, vel_body, omega_body, brake, collective, stages, load_tol, height_tol
+    height, vel_body, omega_body, brake, collective, stages
 ):
     """The gear's strut, tyre and friction dynamics at the default physics step (20 ms, 3
-    Runge-Kutta stages) and with 4 stages: 3 s from a touchdown against 1 ms steps. Measured:
-    peak load factor 3.83 against 3.66 g (vertical; 3.67 g with 4 stages), height within 7 mm
-    (0.7 mm), attitude within 0.06 deg, the track within 0.8 cm (rolling, 30 m covered). The
-    gear is where the third stage costs accuracy (module notes of ``integrate``)."""
+    Runge-Kutta stages) and with 4 stages: 3 s from a touchdown against 1 ms steps. Measured
+    (3 stages; 4 stages): peak load factor 4.757 and 4.743 against 4.752 g (vertical), 3.242 and
+    3.235 against 3.242 g (rolling), height within 0.5 mm (0.3 mm), attitude within 0.03 deg,
+    the track within 2 mm (rolling, 30 m covered). The strut force starts from zero at contact
+    (``landing_gear``, module notes): a damper force that jumped there cost the third stage
+    4.7 % of the peak and 7 mm of height."""
     jax.config.update("jax_enable_x64", False)
     p = load_params()
     x0 = _on_the_gear(p, height, vel_body, omega_body)
@@ -105,12 +103,12 @@ def test_touchdown_with_the_default_step_matches_1_ms_steps(
     ref, got = ({k: np.asarray(v) for k, v in d.items()} for d in (ref, got))
     assert not ref["diverged"].any() and not got["diverged"].any()
     assert ref["nz_g"].max() > 2.0  # a real impact, not a settle
-    assert got["nz_g"].max() == pytest.approx(ref["nz_g"].max(), rel=load_tol)
-    assert np.abs(got["altitude_ft"] - ref["altitude_ft"]).max() * U.FT < height_tol
+    assert got["nz_g"].max() == pytest.approx(ref["nz_g"].max(), rel=0.01)
+    assert np.abs(got["altitude_ft"] - ref["altitude_ft"]).max() * U.FT < 0.002
     for k in ("theta_deg", "phi_deg", "psi_deg"):
-        assert np.abs(got[k] - ref[k]).max() < 0.1, k
-    assert np.abs(got["north_m"] - ref["north_m"]).max() < 0.02
-    assert np.abs(got["east_m"] - ref["east_m"]).max() < 0.02
+        assert np.abs(got[k] - ref[k]).max() < 0.05, k
+    assert np.abs(got["north_m"] - ref["north_m"]).max() < 0.005
+    assert np.abs(got["east_m"] - ref["east_m"]).max() < 0.005
 
 
 def test_rests_on_the_gear_without_diverging(ground_run):
@@ -156,3 +154,41 @@ def test_retracted_gear_does_not_touch(ground_run):
     up = gear_loads(*args, jnp.float32(0.0), jnp.float32(0.0), jnp.float32(0.0))
     assert float(jnp.sum(down.normal)) > 1e4
     assert float(jnp.sum(up.normal)) == 0.0
+
+
+def test_strut_force_starts_from_zero_and_has_the_data_damping_at_the_static_deflection():
+    """Normal load k*delta + c*(delta/delta_s)*delta_dot: no jump at contact while sinking at
+    2 m/s, and at the static deflection the weight's share of each strut at rest and the linear
+    damper of the data's damping ratio (zeta = c / (2 sqrt(k m_i)), m_i the strut's share)."""
+    from xv15gym.model.landing_gear import gear_loads
+
+    jax.config.update("jax_enable_x64", False)
+    p = load_params()
+    wheel_z = float(p.gear_pos[0, 2] + p.gear_stroke - p.cg_ref[2])  # CG height at contact
+    ds = float(p.gear_static_deflection)
+    eye = jnp.eye(3, dtype=jnp.float32)
+
+    def normal(pen, sink):
+        pos = jnp.array([0.0, 0.0, -wheel_z + pen], jnp.float32)
+        vel = jnp.array([0.0, 0.0, sink], jnp.float32)
+        one, zero = jnp.float32(1.0), jnp.float32(0.0)
+        return np.asarray(
+            gear_loads(p, pos, vel, jnp.zeros(3), eye, p.cg_ref, one, zero, zero).normal, float
+        )
+
+    weight = float(p.mass) * U.G0
+    # Contact: 1 mm into the ground at 2 m/s: a few per cent of the weight, not c * 2 m/s
+    # (2.3 weights, the linear damper's jump).
+    n_touch = normal(1e-3, 2.0)
+    assert np.all(n_touch > 0.0)
+    assert n_touch.sum() < 0.05 * weight
+    assert np.all(n_touch < 0.05 * np.asarray(p.gear_c) * 2.0)
+    # At rest at the static deflection the struts carry the weight (nose + two mains).
+    at_rest = normal(ds, 0.0)
+    assert at_rest.sum() == pytest.approx(weight, rel=1e-3)
+    # The damping there is the linear damper of the data's ratio: dN/d(delta_dot) = c.
+    dv = 0.05
+    c_num = (normal(ds, dv) - normal(ds, -dv)) / (2 * dv)
+    np.testing.assert_allclose(c_num, np.asarray(p.gear_c), rtol=1e-3)
+    zeta = c_num / (2.0 * np.sqrt(np.asarray(p.gear_k) * at_rest / U.G0))
+    np.testing.assert_allclose(zeta, 0.6, rtol=1e-3)  # xv15.toml [gear] damping_ratio

@@ -42,13 +42,13 @@ radius is that of the continuous model (exp(max Re lambda h) to 1e-4): no spurio
 the average leaves out, the 3/rev loads' rectified effect on the flight path, is 0.05 deg of
 pitch in 2 s after the 120-kt stick step (-8.88 against -8.93 deg).
 
-The gear's strut and tyre modes are where the third stage costs most: a 2 m/s touchdown peaks
-at 3.83 g against 3.66 g with 1 ms steps (+4.7 %), the height within 7 mm, the attitude within
-0.03 deg; 4 stages give 3.67 g and 0.7 mm; rolling on at 10 m/s the track is within 0.8 cm
-after 3 s (``tests/model/test_landing_gear.py``). Work that needs touchdown loads to 1 % flies
-``SimConfig(stages=4)`` (a third slower). ``REAL_BLADES`` (``SimConfig(substeps=2,
-rotor_azimuths=None)``) flies the real blades with their 3/rev vibration at 10 ms steps
-(6 evaluations, about half the speed).
+On the gear (``tests/model/test_landing_gear.py``, 3 s against 1 ms steps) a 2 m/s touchdown
+peaks at 4.757 g against 4.752 g (4 stages 4.743 g), the height within 0.2 mm, the attitude
+within 0.03 deg; rolling on at 10 m/s the track is within 2 mm after 30 m. That needs the strut
+force to start from zero at contact (``landing_gear``): with a linear damper's jump there the
+third stage was 4.7 % high on the peak and 7 mm off in height (4 stages 0.3 %).
+``REAL_BLADES`` (``SimConfig(substeps=2, rotor_azimuths=None)``) flies the real blades with
+their 3/rev vibration at 10 ms steps (6 evaluations, about half the speed).
 Controls, wind and turbulence are held over the env step; the Dryden filter advances once per
 env step. The quaternion is renormalised after the step. Where the state's leaves differ in
 dtype (not flattenable to one vector), the step is plain RK4 on the pytree (``rk4``).

@@ -1,10 +1,22 @@
 """Landing gear: three struts with spring-damper compression, tyre friction and brakes.
 
-Each wheel hangs a stroke below its attach point along body z. Penetration of the flat ground
-(NED z = -ground altitude) compresses the strut: normal force k*delta + c*delta_dot (never
-pulling). Tyre forces: rolling/braking friction along the wheel heading, side friction across
-it, both regularised with tanh over a small creep speed so the model is smooth at rest. Gear
-position (0 up, 1 down) scales the contact (retracted wheels do not touch) and the gear drag.
+Each wheel hangs a stroke below its attach point along body z. Penetration delta of the flat
+ground (NED z = -ground altitude) compresses the strut: normal force k*delta +
+c*(delta/delta_s)*delta_dot (never pulling), with delta_s the static deflection. The damping
+grows with the compression (the contact form of Hunt and Crossley, J. Appl. Mech. 42 (1975)
+440-445, exponent 1): at the static deflection it is the linear damper c of the data's damping
+ratio, so the aircraft at rest on its gear has that damping ratio, and the force starts from
+zero at contact instead of jumping to c*delta_dot. With the linear damper the peak of every
+touchdown was in its first instant and the jump in the state derivative cost the Runge-Kutta
+step its accuracy there (the third stage 4.7 % high on the peak, ``integrate``). Now a
+touchdown at 250 ft/min on rotor thrust (the demo flight) peaks at about 2.0 g in mid-stroke
+(2.5 g at contact with the linear damper); a 2 m/s drop without rotor thrust at 4.75 g (3.66
+g), as the weaker early damping leaves more of the energy to the linear spring: an oleo's air
+spring and orifice are not modelled.
+
+Tyre forces: rolling/braking friction along the wheel heading, side friction across it, both
+regularised with tanh over a small creep speed so the model is smooth at rest. Gear position (0
+up, 1 down) scales the contact (retracted wheels do not touch) and the gear drag.
 """
 
 from __future__ import annotations
@@ -45,7 +57,8 @@ def gear_loads(
     v_w = rows_mat(vel_body + jnp.cross(omega, wheel), dcm_nb.T)  # NED velocity of each wheel
     pen = pos_w[:, 2] + ground_altitude
     down = jnp.clip((gear - 0.95) / 0.05, 0.0, 1.0)
-    n = jnp.maximum(p.gear_k * pen + p.gear_c * v_w[:, 2], 0.0) * (pen > 0) * down
+    damper = p.gear_c * (pen / p.gear_static_deflection) * v_w[:, 2]
+    n = jnp.maximum(p.gear_k * pen + damper, 0.0) * (pen > 0) * down
     # Wheel heading: body x projected on the ground.
     hx = dcm_nb[:2, 0]
     hx = hx / jnp.sqrt(hx[0] * hx[0] + hx[1] * hx[1] + 1e-9)

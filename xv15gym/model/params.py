@@ -504,7 +504,8 @@ class Params:
     gear_pos: Array = None  # (3, 3) nose, left main, right main attach points (structure frame)
     gear_stroke: Array = None
     gear_k: Array = None  # (3,) N/m
-    gear_c: Array = None  # (3,) N s/m
+    gear_c: Array = None  # (3,) N s/m, at the static deflection
+    gear_static_deflection: Array = None  # m
     mu_roll: Array = None
     mu_brake: Array = None
     mu_side: Array = None
@@ -1004,6 +1005,7 @@ def load_params(
         gear_stroke=f(ge["stroke_ft"]),
         gear_k=f(k),
         gear_c=f(cdamp),
+        gear_static_deflection=f(ge["static_deflection_ft"]),
         mu_roll=f(ge["rolling_friction"]),
         mu_brake=f(ge["braking_friction"]),
         mu_side=f(ge["side_friction"]),
