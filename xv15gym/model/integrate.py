@@ -234,18 +234,19 @@ def _expm2(m: Array) -> Array:
     )
 
 
-def _inflow_propagator(a: Array, tau) -> Array:
-    """exp(-tau A) for the rotors' inflow matrices A (2, 3, 3): the (lambda0, lambda1c) block in
-    closed form, lambda1s decoupled."""
-    blk = _expm2(-tau * a[:, :2, :2])
-    e22 = jnp.exp(-tau * a[:, 2, 2])
+def _inflow_propagator(a: Array, tau: Array) -> Array:
+    """exp(-tau A) for the rotors' inflow matrices A (..., 3, 3), tau broadcasting against the
+    leading axes: the (lambda0, lambda1c) block in closed form, lambda1s decoupled."""
+    tau = jnp.asarray(tau, a.dtype)
+    blk = _expm2(-tau[..., None, None] * a[..., :2, :2])
+    e22 = jnp.exp(-tau * a[..., 2, 2])
     z = jnp.zeros_like(e22)
     return jnp.concatenate(
         [
-            jnp.concatenate([blk, z[:, None, None] * jnp.ones((1, 2, 1), a.dtype)], axis=2),
-            jnp.stack([z, z, e22], axis=-1)[:, None, :],
+            jnp.concatenate([blk, jnp.stack([z, z], axis=-1)[..., None]], axis=-1),
+            jnp.stack([z, z, e22], axis=-1)[..., None, :],
         ],
-        axis=1,
+        axis=-2,
     )
 
 
@@ -351,9 +352,10 @@ def _flat_lawson_rk(f, x, h, rotor_at: int, flap: tuple[Array, Array, Array], st
             axis=1,
         )
 
-    def props_l(a):
-        eye = jnp.broadcast_to(jnp.eye(3, dtype=x.dtype), (2, 3, 3))
-        return jnp.stack([eye if v == 0 else _inflow_propagator(a, float(v) * h) for v in times])
+    taus = jnp.asarray([float(v) for v in times], x.dtype) * h
+
+    def props_l(a):  # all of the step's propagation times in one closed-form exponential
+        return _inflow_propagator(a[None], taus[:, None])
 
     def first(a, dl, dq):
         # Propagators of this A and the quasi-steady points d = z + M^-1 z' at the start (the
