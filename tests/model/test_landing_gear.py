@@ -89,7 +89,7 @@ def test_touchdown_with_the_default_step_matches_1_ms_steps(
     """The gear's strut, tyre and friction dynamics at the default physics step (20 ms, 3
     Runge-Kutta stages) and with 4 stages: 3 s from a touchdown against 1 ms steps. Measured
     (3 stages; 4 stages): peak load factor 4.757 and 4.743 against 4.752 g (vertical), 3.242 and
-    3.235 against 3.242 g (rolling), height within 0.5 mm (0.3 mm), attitude within 0.03 deg,
+    3.235 against 3.242 g (rolling), height within 0.6 mm (0.4 mm), attitude within 0.03 deg,
     the track within 2 mm (rolling, 30 m covered). The strut force starts from zero at contact
     (``landing_gear``, module notes): a damper force that jumped there cost the third stage
     4.7 % of the peak and 7 mm of height."""
