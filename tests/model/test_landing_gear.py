@@ -160,21 +160,28 @@ def test_strut_force_starts_from_zero_and_has_the_data_damping_at_the_static_def
     """Normal load k*delta + c*(delta/delta_s)*delta_dot: no jump at contact while sinking at
     2 m/s, and at the static deflection the weight's share of each strut at rest and the linear
     damper of the data's damping ratio (zeta = c / (2 sqrt(k m_i)), m_i the strut's share)."""
+    from xv15gym.model.frames import dcm_ned_from_body
     from xv15gym.model.landing_gear import gear_loads
 
     jax.config.update("jax_enable_x64", False)
     p = load_params()
-    wheel_z = float(p.gear_pos[0, 2] + p.gear_stroke - p.cg_ref[2])  # CG height at contact
     ds = float(p.gear_static_deflection)
-    eye = jnp.eye(3, dtype=jnp.float32)
 
-    def normal(pen, sink):
-        pos = jnp.array([0.0, 0.0, -wheel_z + pen], jnp.float32)
-        vel = jnp.array([0.0, 0.0, sink], jnp.float32)
+    def normal(pen, sink):  # wings level, every wheel ``pen`` m into the ground
+        x = _on_the_gear(p, -pen, [0.0, 0.0, sink], [0.0, 0.0, 0.0])
         one, zero = jnp.float32(1.0), jnp.float32(0.0)
-        return np.asarray(
-            gear_loads(p, pos, vel, jnp.zeros(3), eye, p.cg_ref, one, zero, zero).normal, float
+        loads = gear_loads(
+            p,
+            x.pos_ned,
+            x.vel_body,
+            x.omega_body,
+            dcm_ned_from_body(x.quat),
+            p.cg_ref,
+            one,
+            zero,
+            zero,
         )
+        return np.asarray(loads.normal, float)
 
     weight = float(p.mass) * U.G0
     # Contact: 1 mm into the ground at 2 m/s: a few per cent of the weight, not c * 2 m/s
