@@ -15,36 +15,36 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax.flatten_util import ravel_pytree
 
 import xv15gym  # noqa: F401  (its XLA:CPU flags, set before JAX's backends exist: runtime.py)
 
 
-def _hover_state():
-    """A hover trim (CasADi, float64) cast to float32 for the step benchmarks."""
-    from control_design.trim import TrimCondition, Trimmer, sim_state
+def _first_trim():
+    """The first hover trim's wall time, the CasADi solver's compile included (the trimmer is
+    returned for the corridor sweep)."""
+    from control_design.trim import TrimCondition, Trimmer
 
     tr = Trimmer()
     t0 = time.perf_counter()
     r = tr.trim(
         TrimCondition(airspeed=0.0, nacelle=math.radians(90), flap=math.radians(40), altitude=150.0)
     )
-    t_first = time.perf_counter() - t0
-    x, c = sim_state(r, jnp.float32)
-    return tr, x, c, t_first
+    if not r.converged:
+        raise RuntimeError("benchmarks: the hover trim did not converge")
+    return tr, time.perf_counter() - t0
 
 
 def _nominal_hover():
-    """Hover-like state and controls without a trim (float32)."""
-    from control_design.trim import PARAM_NAMES, build, initial_guess
+    """The sea-level hover of the shipped trim library (no solver), float32, and the calm air
+    it is stepped in (the ground 150 m below)."""
     from xv15gym.model.params import load_params
+    from xv15gym.model.pytree import replace
+    from xv15gym.model.trim_library import start
+    from xv15gym.model.types import calm_environment
 
-    p = load_params(dtype=jnp.float32)
-    pv = np.zeros(len(PARAM_NAMES), dtype=np.float32)
-    pv[3], pv[4], pv[5], pv[6] = math.radians(90.0), math.radians(40.0), 150.0, float(p.mass)
-    z = initial_guess(p, None).astype(np.float32)
-    return build(p, jnp.asarray(z), jnp.asarray(pv))
+    _, x, c = start("hover_n90_0kt_0ft_13000lb", load_params(dtype=jnp.float32))
+    return x, c, replace(calm_environment(), ground_altitude=jnp.float32(-150.0))
 
 
 def _flat_wall(p, x, c, env, key, cfg, n: int, info: dict | None = None) -> float:
@@ -145,17 +145,15 @@ def single_one_core(quick: bool = False) -> dict:
     """The single-instance step timings with JAX's runtime on one core (xv15gym/runtime.py):
     the default step through the flat state, and (not quick) through the State pytree and on
     the real blades. Must run before anything else in the process uses JAX. The state is the
-    untrimmed hover guess (no CasADi compile here): a step costs the same from any state."""
+    trim library's sea-level hover (no solver here)."""
     from xv15gym.runtime import one_core_runtime
 
     cpu = one_core_runtime()
     from xv15gym.model.integrate import REAL_BLADES, SimConfig
     from xv15gym.model.params import load_params
-    from xv15gym.model.types import calm_environment
 
-    x32, c32 = _nominal_hover()
+    x32, c32, env = _nominal_hover()
     p = load_params(dtype=jnp.float32)
-    env = calm_environment()
     key = jax.random.PRNGKey(0)
     cfg = SimConfig()
     n = 200 if quick else 1000
@@ -177,7 +175,6 @@ def single_one_core(quick: bool = False) -> dict:
 def run_benchmarks(quick: bool = False) -> dict:
     from xv15gym.model.integrate import REAL_BLADES, SimConfig
     from xv15gym.model.params import load_params
-    from xv15gym.model.types import calm_environment
 
     # First, before this process starts its own JAX runtime (whose idle pool workers would
     # share the cores with the other process).
@@ -188,14 +185,11 @@ def run_benchmarks(quick: bool = False) -> dict:
         "xla_flags": os.environ.get("XLA_FLAGS"),  # xv15gym.runtime.xla_cpu_defaults
         "cpu_count": os.cpu_count(),
     }
-    if quick:
-        # No CasADi compile: the step costs the same from any state, so a hover-like starting
-        # point (the trim's initial guess, not trimmed) serves the timing.
-        x32, c32 = _nominal_hover()
+    x32, c32, env = _nominal_hover()
+    if quick:  # no CasADi compile
         res["trim_first_s_incl_compile"] = None
     else:
-        tr, x32, c32, t_trim_first = _hover_state()
-        res["trim_first_s_incl_compile"] = t_trim_first
+        tr, res["trim_first_s_incl_compile"] = _first_trim()
     # Corridor trim (compiled solver reused).
     if not quick:
         import tempfile
@@ -210,9 +204,7 @@ def run_benchmarks(quick: bool = False) -> dict:
         res["trim_corridor_converged"] = cor["converged"]
     else:
         res["trim_corridor_s"] = None
-    jax.config.update("jax_enable_x64", False)
     p = load_params(dtype=jnp.float32)
-    env = calm_environment()
     cfg = SimConfig()
     key = jax.random.PRNGKey(0)
     n = 200 if quick else 1000

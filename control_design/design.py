@@ -1024,16 +1024,10 @@ def run_design(
 
     Returns a dict with the point designs, timings and the table text.
     """
-    import jax
+    from control_design.trim import x64
 
-    from control_design.trim import enable_x64
-
-    x64_before = bool(jax.config.jax_enable_x64)
-    enable_x64()
-    try:
+    with x64():
         return _run_design(out_table, out_provenance, progress, keep_plants)
-    finally:
-        jax.config.update("jax_enable_x64", x64_before)
 
 
 def _design_workers(n_points: int) -> int:

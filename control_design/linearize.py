@@ -14,12 +14,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from control_design.trim import N_AVERAGE, TrimResult, trim_mass
+from control_design.trim import N_AVERAGE, TrimResult, _in_x64, free_air, trim_mass
 from xv15gym.model.aircraft import derivatives
 from xv15gym.model.frames import euler_from_quat, quat_from_euler
 from xv15gym.model.params import Params
 from xv15gym.model.pytree import replace
-from xv15gym.model.types import calm_environment
 
 STATE_NAMES = (
     ["u", "v", "w", "p", "q", "r", "phi", "theta", "psi"]
@@ -75,7 +74,7 @@ def _reduced(p: Params, x0, c0, xr, ur):
     """Reduced-state derivative and body specific force at (xr, ur) about the base (x0, c0)."""
     x = _unpack(x0, xr)
     c = replace(c0, long_stick=ur[0], lat_stick=ur[1], pedal=ur[2], collective=ur[3])
-    env = calm_environment(xr.dtype)
+    env = free_air(xr.dtype)
     dx, out = derivatives(p, x, c, env, jnp.zeros(3, xr.dtype), n_average=N_AVERAGE)
     ph, th = xr[6], xr[7]
     pq, qq, rq = xr[3], xr[4], xr[5]
@@ -102,18 +101,21 @@ def _base(params: Params, trim: TrimResult):
     return p, x0, c0, _pack(x0, euler_from_quat(x0.quat)), u0
 
 
+@_in_x64
 def reduced_model(params: Params, trim: TrimResult):
     """f(xr, ur) -> xr_dot of the reduced state about a trim (float64, rotor-averaged)."""
     p, x0, c0, xr0, u0 = _base(params, trim)
     return (lambda xr, ur: _reduced(p, x0, c0, xr, ur)[0]), xr0, u0
 
 
+@_in_x64
 def linearize(params: Params, trim: TrimResult):
     """A, B matrices at a trim (numpy) and the operating point."""
     a, b, _, _, x0, u0 = linearize_with_accel(params, trim)
     return a, b, x0, u0
 
 
+@_in_x64
 def linearize_with_accel(params: Params, trim: TrimResult):
     """A, B and the body specific-force rows C_acc (3, n), D_acc (3, m) at a trim (numpy), with
     the operating point."""

@@ -18,6 +18,7 @@ Jacobians (control_design/casadi_bridge.py): one model, no second copy.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -30,23 +31,19 @@ import numpy as np
 from xv15gym.model import atmosphere as atm
 from xv15gym.model import units as U
 from xv15gym.model.aircraft import derivatives
-from xv15gym.model.atmosphere import dryden_initial
-from xv15gym.model.controls import mix, stick_positions
-from xv15gym.model.engine import governor_collective, rated_power, rotor_speed_reference
-from xv15gym.model.frames import dcm_ned_from_body, quat_from_euler
+from xv15gym.model.controls import stick_positions
+from xv15gym.model.engine import rated_power, rotor_speed_reference
+from xv15gym.model.initial import TRIM_CONDITION, TRIM_UNKNOWNS, settle_sensors, trim_state
 from xv15gym.model.params import Params, load_params
 from xv15gym.model.pytree import replace
-from xv15gym.model.types import Controls, State, calm_environment
+from xv15gym.model.types import Controls, Environment, State, calm_environment
 
 N_AVERAGE = 12
-N_UNKNOWNS = 21
-UNKNOWN_NAMES = (
-    ["long_stick", "lat_stick", "pedal", "collective", "theta", "phi", "gov_integral"]
-    + ["power_l", "power_r"]
-    + [f"beta{i}_{s}" for s in ("l", "r") for i in ("0", "1c", "1s")]
-    + [f"lam{i}_{s}" for s in ("l", "r") for i in ("0", "1c", "1s")]
-)
-PARAM_NAMES = ["tas", "gamma", "turn_rate", "nacelle", "flap", "altitude", "mass", "gear"]
+N_UNKNOWNS = TRIM_UNKNOWNS.size
+UNKNOWN_NAMES = list(TRIM_UNKNOWNS.names)
+PARAM_NAMES = list(TRIM_CONDITION.names)
+_U = TRIM_UNKNOWNS.index
+_C = TRIM_CONDITION.index
 
 
 @dataclass
@@ -77,9 +74,26 @@ class TrimResult:
     extra: dict = field(default_factory=dict)
 
 
-def enable_x64() -> None:
-    """Trim and linearisation run in float64 (float32 limits residuals to about 1e-6)."""
-    jax.config.update("jax_enable_x64", True)
+def x64():
+    """A block in which JAX computes in float64 (float32 limits trim residuals to about 1e-6).
+
+    Scoped (``jax.enable_x64``, thread-local): the trim, linearisation and gain design run
+    inside it, and the rest of the process keeps JAX's float32 default. ``Trimmer`` methods
+    enter it themselves; a caller that evaluates the float64 model on its own (``linearize``,
+    ``build``) runs inside ``with x64():``.
+    """
+    return jax.enable_x64(True)
+
+
+def _in_x64(method):
+    """Run a method inside :func:`x64`."""
+
+    @functools.wraps(method)
+    def wrapped(*args, **kwargs):
+        with x64():
+            return method(*args, **kwargs)
+
+    return wrapped
 
 
 def tas_from_cas(cas: float, altitude: float, dt_isa: float = 0.0) -> float:
@@ -98,65 +112,26 @@ def tas_from_cas(cas: float, altitude: float, dt_isa: float = 0.0) -> float:
     return v
 
 
-def build(params: Params, z: jnp.ndarray, pv: jnp.ndarray) -> tuple[State, Controls]:
-    """State and controls of the unknowns ``z`` (21,) at the condition ``pv`` (8,)."""
-    dt = z.dtype
-    tas, gamma, turn, nac, flap, alt, _mass, gear = (pv[i] for i in range(8))
-    long_s, lat_s, ped, coll, theta, phi, gov_i = (z[i] for i in range(7))
-    power = z[7:9]
-    beta = z[9:15].reshape(2, 3)
-    lam = z[15:21].reshape(2, 3)
-    quat = quat_from_euler(phi, theta, jnp.zeros((), dt))
-    c = Controls(
-        long_stick=long_s,
-        lat_stick=lat_s,
-        pedal=ped,
-        collective=coll,
-        nacelle=nac,
-        flap=flap,
-        gear=gear,
-        brake=jnp.zeros((), dt),
-    )
-    dcm = dcm_ned_from_body(quat)
-    v_ned = tas * jnp.stack([jnp.cos(gamma), jnp.zeros((), dt), -jnp.sin(gamma)])
-    vel_body = dcm.T @ v_ned
-    omega = turn * jnp.stack(
-        [-jnp.sin(theta), jnp.sin(phi) * jnp.cos(theta), jnp.cos(phi) * jnp.cos(theta)]
-    )
-    om_ref = rotor_speed_reference(params, nac)
-    gov = governor_collective(params, om_ref, om_ref, gov_i)
-    air = atm.isa(params.origin_alt + alt)
-    cas = atm.calibrated_airspeed(tas, air)
-    mx = mix(params, c, 0.5 * jnp.pi - nac, cas, gov)
-    x = State(
-        pos_ned=jnp.stack([jnp.zeros((), dt), jnp.zeros((), dt), -alt]),
-        vel_body=vel_body,
-        quat=quat,
-        omega_body=omega,
-        beta=beta,
-        beta_dot=jnp.zeros((2, 3), dt),
-        lam=lam,
-        psi=jnp.zeros((), dt),
-        rotor_speed=om_ref,
-        engine_power=power,
-        gov_integral=gov_i,
-        swash=mx.swash,
-        surfaces=mx.surfaces,
-        flap=flap,
-        nacelle=nac,
-        gear=gear,
-        sensors=jnp.zeros(11, dt),
-        turbulence=dryden_initial(dt),
-        time=jnp.zeros((), dt),
-    )
-    return x, c
+# The trim's state and controls from its unknowns: one builder, in the model, which the shipped
+# trim library's states also come from.
+build = trim_state
+
+
+# A trim is of free flight: the ground lies this far below the NED origin (m), out of the gear's
+# reach at any trim altitude, so a condition with the gear down trims in the air.
+FREE_AIR_GROUND_M = 1.0e4
+
+
+def free_air(dtype) -> Environment:
+    """Calm ISA air with the ground out of reach (the trim's environment)."""
+    return replace(calm_environment(dtype), ground_altitude=jnp.asarray(-FREE_AIR_GROUND_M, dtype))
 
 
 def residual(params: Params, z: jnp.ndarray, pv: jnp.ndarray) -> jnp.ndarray:
     """Scaled trim residual (21,)."""
-    p = replace(params, mass=pv[6])
+    p = replace(params, mass=pv[_C["mass"]])
     x, c = build(p, z, pv)
-    env = calm_environment(z.dtype)
+    env = free_air(z.dtype)
     dx, _ = derivatives(p, x, c, env, jnp.zeros(3, z.dtype), n_average=N_AVERAGE)
     om2 = x.rotor_speed**2
     return jnp.concatenate(
@@ -178,22 +153,22 @@ def initial_guess(params: Params, pv: np.ndarray | None) -> np.ndarray:
     from xv15gym.model.tables import lookup
 
     z = np.zeros(N_UNKNOWNS)
-    z[3] = 0.55
-    z[7:9] = 0.5 * float(params.power_max)
-    z[9] = z[12] = 0.05
-    z[15] = z[18] = 0.05
-    if pv is not None and pv[3] < math.radians(80.0):
-        tas, nac = float(pv[0]), float(pv[3])
+    z[_U["collective"]] = 0.55
+    z[_U["power_l"]] = z[_U["power_r"]] = 0.5 * float(params.power_max)
+    z[_U["beta0_l"]] = z[_U["beta0_r"]] = 0.05
+    z[_U["lam0_l"]] = z[_U["lam0_r"]] = 0.05
+    if pv is not None and pv[_C["nacelle"]] < math.radians(80.0):
+        tas, nac = float(pv[_C["tas"]]), float(pv[_C["nacelle"]])
         om_r = float(rotor_speed_reference(params, jnp.asarray(nac))) * float(params.rotor.radius)
         lam = tas * math.cos(nac) / om_r
         need = math.atan(lam / 0.75) + math.radians(3.0)
         g = np.asarray(
             lookup(params.t_mast_schedule, jnp.asarray(0.5 * math.pi - nac), jnp.asarray(tas))
         )
-        mech = g[3] + g[2] * z[3] * float(params.collective_travel)
+        mech = g[3] + g[2] * z[_U["collective"]] * float(params.collective_travel)
         gov = float(np.clip(need - mech, -float(params.gov_authority), float(params.gov_authority)))
-        z[6] = gov / float(params.gov_ki)
-        z[4] = math.radians(2.0)
+        z[_U["gov_integral"]] = gov / float(params.gov_ki)
+        z[_U["theta"]] = math.radians(2.0)
     return z
 
 
@@ -211,10 +186,13 @@ def condition_vector(params: Params, cond: TrimCondition) -> np.ndarray:
 
 
 class Trimmer:
-    """Trims the model at flight conditions; builds the CasADi solver once (no re-jit per point)."""
+    """Trims the model at flight conditions; builds the CasADi solver once (no re-jit per point).
 
+    Works in float64 inside its own scope (:func:`x64`): creating one or trimming leaves JAX's
+    process-wide precision as it was."""
+
+    @_in_x64
     def __init__(self, params: Params | None = None, *, abstol: float = 1e-8, max_iter: int = 60):
-        enable_x64()
         from control_design.casadi_bridge import rootfinder
 
         self.params = params if params is not None else load_params(dtype=jnp.float64)
@@ -229,6 +207,7 @@ class Trimmer:
         )
         self.abstol = abstol
 
+    @_in_x64
     def trim(self, cond: TrimCondition, z0: np.ndarray | None = None) -> TrimResult:
         """Trim at one condition (warm start from ``z0`` when given)."""
         t0 = time.perf_counter()
@@ -242,6 +221,7 @@ class Trimmer:
         ok = bool(r.converged and rn < 1e-6 and _plausible(z))
         return self._result(cond, pv, z, ok, rn, time.perf_counter() - t0, r.message)
 
+    @_in_x64
     def trim_min_power(self, cond: TrimCondition, z0: np.ndarray | None = None) -> TrimResult:
         """Trim with the nacelle angle free: IPOPT picks the nacelle angle (within 15 deg of the
         start) of least engine power, a stated cost for the tilt-rotor's redundant effector.
@@ -259,15 +239,16 @@ class Trimmer:
             p = self.params
 
             def res_free(y, pv):
-                return residual(p, y[:N_UNKNOWNS], pv.at[3].set(y[N_UNKNOWNS]))
+                return residual(p, y[:N_UNKNOWNS], pv.at[_C["nacelle"]].set(y[N_UNKNOWNS]))
 
+            sticks = TRIM_UNKNOWNS.slice("long_stick", "pedal")
             w = np.zeros(N_UNKNOWNS + 1)
-            w[7:9] = 1.0 / float(p.power_max)
-            w[0:3] = 1e-2
+            w[TRIM_UNKNOWNS.slice("power_l", "power_r")] = 1.0 / float(p.power_max)
+            w[sticks] = 1e-2
             lb = np.full(N_UNKNOWNS + 1, -np.inf)
             ub = np.full(N_UNKNOWNS + 1, np.inf)
-            lb[0:3], ub[0:3] = -1.0, 1.0
-            lb[3], ub[3] = 0.0, 1.0
+            lb[sticks], ub[sticks] = -1.0, 1.0
+            lb[_U["collective"]], ub[_U["collective"]] = 0.0, 1.0
             lb[N_UNKNOWNS], ub[N_UNKNOWNS] = 0.0, math.radians(95.0)
             self._lsq = least_squares_trim(
                 res_free, N_UNKNOWNS + 1, len(PARAM_NAMES), weights=w, lbx=lb, ubx=ub, abstol=1e-8
@@ -291,12 +272,12 @@ class Trimmer:
     def _continuation(self, pv: np.ndarray, r_fail):
         """Walk from hover at the same configuration to the requested speed (warm starts)."""
         r = r_fail
-        if pv[3] < math.radians(80.0):
+        if pv[_C["nacelle"]] < math.radians(80.0):
             return r  # no hover start exists for a converted aircraft
         z = initial_guess(self.params, None)
         for frac in np.linspace(0.0, 1.0, 6):
             q = pv.copy()
-            q[0] = frac * pv[0]
+            q[_C["tas"]] = frac * pv[_C["tas"]]
             r = self._solve(z, q)
             if not r.converged:
                 return r
@@ -307,6 +288,7 @@ class Trimmer:
         x, c, out = self._evaluate(jnp.asarray(z), jnp.asarray(pv))
         return TrimResult(cond, ok, rn, z, x, c, out, wall, msg)
 
+    @_in_x64
     def sweep(self, conds: list[TrimCondition], z0: np.ndarray | None = None) -> list[TrimResult]:
         """Warm-started sweep: each point starts from the last converged one."""
         out = []
@@ -324,21 +306,20 @@ class Trimmer:
 
 def _evaluate(params: Params, z: jnp.ndarray, pv: jnp.ndarray):
     """State, controls and model outputs at a trim solution."""
-    p = replace(params, mass=pv[6])
+    p = replace(params, mass=pv[_C["mass"]])
     x, c = build(p, z, pv)
-    _, out = derivatives(
-        p, x, c, calm_environment(z.dtype), jnp.zeros(3, z.dtype), n_average=N_AVERAGE
-    )
+    _, out = derivatives(p, x, c, free_air(z.dtype), jnp.zeros(3, z.dtype), n_average=N_AVERAGE)
     return x, c, out
 
 
 def _plausible(z: np.ndarray) -> bool:
     """Reject roots outside the controls' travel or with absurd attitudes."""
+    u = TRIM_UNKNOWNS.unpack(np.asarray(z))
     return bool(
-        np.all(np.abs(z[:3]) <= 1.0 + 1e-9)
-        and -1e-9 <= z[3] <= 1.0 + 1e-9
-        and abs(z[4]) < math.radians(45)
-        and abs(z[5]) < math.radians(60)
+        max(abs(u.long_stick), abs(u.lat_stick), abs(u.pedal)) <= 1.0 + 1e-9
+        and -1e-9 <= u.collective <= 1.0 + 1e-9
+        and abs(u.theta) < math.radians(45)
+        and abs(u.phi) < math.radians(60)
     )
 
 
@@ -367,7 +348,7 @@ def summary(params: Params, r: TrimResult) -> dict[str, Any]:
         "flap_deg": math.degrees(r.condition.flap),
         "altitude_ft": r.condition.altitude / U.FT,
         "gamma_deg": math.degrees(r.condition.gamma),
-        "weight_lb": (r.condition.weight or float(p.mass) * U.G0) / U.LBF,
+        "weight_lb": trim_mass(p, r.condition) * U.G0 / U.LBF,
         "pitch_deg": math.degrees(float(o.euler[1])),
         "roll_deg": math.degrees(float(o.euler[0])),
         "alpha_deg": math.degrees(float(o.alpha)),
@@ -404,12 +385,22 @@ def summary(params: Params, r: TrimResult) -> dict[str, Any]:
     }
 
 
-def sim_state(r: TrimResult, dtype=jnp.float32) -> tuple[State, Controls]:
-    """The trimmed state and controls cast for simulation, sensors initialised at their inputs."""
-    o = r.outputs
-    sens = jnp.concatenate(
-        [o.euler, r.state.omega_body, o.accel_body, jnp.stack([o.cas, o.altitude])]
-    )
-    x = replace(r.state, sensors=sens)
+@functools.lru_cache(maxsize=1)
+def _bundled_params64() -> Params:
+    with x64():
+        return load_params(dtype=jnp.float64)
+
+
+def sim_state(
+    r: TrimResult, dtype=jnp.float32, params: Params | None = None
+) -> tuple[State, Controls]:
+    """The trimmed state and controls cast for simulation: sensors at what they measure (the
+    trim's specific force), FCC states synchronised (``initial.settle_sensors``).
+    ``params``: the aircraft the trim was made for (default: the bundled one in float64)."""
+    p = _bundled_params64() if params is None else params
+    with x64():
+        x = settle_sensors(
+            p, r.state, r.controls, calm_environment(r.state.vel_body.dtype), r.outputs.accel_body
+        )
     cast = lambda t: jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype=dtype), t)  # noqa: E731
     return cast(x), cast(r.controls)

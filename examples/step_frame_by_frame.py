@@ -1,24 +1,24 @@
 """Step one XV-15 frame by frame from Python, the way an interactive shell does (a Gymnasium env,
-a piloted loop): trim in hover, then 10 s of 50 Hz frames with a thrust-lever pulse.
+a piloted loop): a hover from the trim library, then 10 s of 50 Hz frames with a lever pulse.
 
     python examples/step_frame_by_frame.py [--frames N]
 
-What makes such a loop fast on a CPU (measured figures in the README's Performance section):
+What makes such a loop fast on a CPU (``xv15 bench`` measures it):
 - JAX's runtime on one core (``xv15gym.runtime.one_core_runtime``), called before anything
-  uses JAX: a step is ~900 tiny kernels, and hand-offs between cores cost more than they do.
+  uses JAX: a step is some hundreds of tiny kernels, and hand-offs between cores cost more
+  than they do.
 - The state stays on the device as one flat vector between calls: one buffer in and out per
   frame instead of one per ``State`` member.
 - The frame returns only what the loop reads (here altitude, CAS, the divergence flag); XLA
-  drops the rest of the step's outputs, so reading a few of them costs little of the fifth
-  model evaluation that ``StepInfo.outputs`` would cost in full.
-The trim and the compiles run on the one core too (slower than with both: a process that
-mostly trims or compiles should keep JAX's default runtime).
+  drops the rest of the step's outputs, and with them most of the model evaluation that
+  ``StepInfo.outputs`` would cost in full.
+The compiles run on the one core too (slower than with both: a process that mostly compiles
+should keep JAX's default runtime).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 from xv15gym.runtime import one_core_runtime
@@ -36,21 +36,16 @@ def main(argv: list[str] | None = None) -> dict:
     import jax.numpy as jnp
     from jax.flatten_util import ravel_pytree
 
-    from control_design.trim import TrimCondition, Trimmer, sim_state
     from xv15gym.model import units as U
     from xv15gym.model.integrate import step
     from xv15gym.model.params import load_params
     from xv15gym.model.pytree import replace
+    from xv15gym.model.trim_library import start
     from xv15gym.model.types import calm_environment
 
-    tr = Trimmer()
-    r = tr.trim(
-        TrimCondition(airspeed=0.0, nacelle=math.radians(90), flap=math.radians(40), altitude=150.0)
-    )
-    jax.config.update("jax_enable_x64", False)  # the trimmer works in float64
-    x0, c0 = sim_state(r, jnp.float32)
-    p = load_params(dtype=jnp.float32)
-    env = calm_environment()
+    # The sea-level hover of the shipped trim library (no solver), the ground 150 m below.
+    p, x0, c0 = start("hover_n90_0kt_0ft_13000lb", load_params(dtype=jnp.float32))
+    env = replace(calm_environment(), ground_altitude=jnp.float32(-150.0))
     flat0, unravel = ravel_pytree(x0)
 
     @jax.jit

@@ -2,8 +2,10 @@
 
     python examples/trim_and_fly.py
 
-Shows the functional core: trim (CasADi on the JAX model, float64) -> cast the state to float32 ->
-``xv15gym.simulate.fly`` runs the whole schedule in one jitted ``lax.scan``.
+Shows the functional core: trim (CasADi on the JAX model, float64 within the trimmer's own scope)
+-> cast the state to float32 -> ``xv15gym.simulate.fly`` runs the whole schedule in one jitted
+``lax.scan``. (To start from a trim without a solver, take it from the shipped trim library:
+``xv15gym.start(name, params)``; this example shows the trim itself.)
 """
 
 import math
@@ -32,9 +34,8 @@ def main() -> None:
         f"trim: pitch {s['pitch_deg']:.2f} deg, stick {s['long_stick_in']:.2f} in, "
         f"power {s['power_shp']:.0f} shp"
     )
-    jax.config.update("jax_enable_x64", False)
     p = load_params()
-    x0, c0 = sim_state(r)
+    x0, c0 = sim_state(r, params=tr.params)
     n = 500  # 10 s
     t = np.arange(n) * 0.02
     doublet = np.where((t > 1.0) & (t <= 2.0), 0.05, 0.0) - np.where(

@@ -16,29 +16,25 @@
 # Executed with `python notebooks/build.py` (about 6 minutes on 2 cores).
 
 # %%
-import math
 
 import jax
 import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 
-from control_design.trim import TrimCondition, Trimmer, enable_x64, sim_state
 from xv15gym import demo
 from xv15gym.model.fcc import fcc_initial, load_fcc
 from xv15gym.model.params import load_params
 from xv15gym.model.pytree import replace
+from xv15gym.model.trim_library import start
 from xv15gym.model.types import calm_environment
 from xv15gym.simulate import fly
 
-enable_x64()
-hover = Trimmer().trim(
-    TrimCondition(airspeed=0.0, nacelle=math.pi / 2, flap=math.radians(40), altitude=150.0)
-)
-jax.config.update("jax_enable_x64", False)
+# The sea-level hover of the shipped trim library, with the ground 150 m below.
 fp = load_fcc()
 pf = replace(load_params(dtype=jnp.float32), fcc=fp)
-x0, c0 = sim_state(hover, jnp.float32)
+_, x0, c0 = start("hover_n90_0kt_0ft_13000lb", pf)
+ENV = replace(calm_environment(), ground_altitude=jnp.float32(-150.0))
 N, DT = 750, 0.02
 t = np.arange(N) * DT
 runner = jax.jit(fly)
@@ -51,7 +47,7 @@ def step_response(sas, scas, d_long=-0.1, t_step=1.0):
     sched = jax.tree_util.tree_map(lambda a: jnp.full((N,), a, f), c)
     stick = float(c0.long_stick) + d_long * (t >= t_step)
     sched = replace(sched, long_stick=jnp.asarray(stick, f))
-    _, logs = runner(pf, x, sched, calm_environment(), jax.random.PRNGKey(0))
+    _, logs = runner(pf, x, sched, ENV, jax.random.PRNGKey(0))
     return {k: np.asarray(v) for k, v in logs.items()}
 
 

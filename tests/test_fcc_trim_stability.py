@@ -1,73 +1,52 @@
 """The nonlinear model with the FCC is stable at trim with the SCAS on and off.
 
-From trims in hover (nacelle 90 deg, 0 kt), helicopter mode at 40 kt (where the SAS-only linear
-loop keeps a slow pitch-heave divergence, time to double above 50 s: see test_design) and airplane
-mode (nacelle 0, 180 kt), the aircraft is disturbed (body rates +2 deg/s in roll and pitch, +1
-deg/s in yaw; +1, +0.5, +0.5 m/s along the body axes) and flown hands-off for 45 s with the SAS
-only and with the SCAS on (real blades, float32, 50 Hz frames). The disturbance must die out:
-no divergence, and the attitude excursion of the last 10 s well below that of the first 15 s.
-Measured (60 s runs, first half / last 10 s, pitch): hover 0.96 / 0.07 deg SAS only, 0.41 /
-0.04 deg SCAS; 40 kt 0.34 / 0.06 and 0.27 / 0.04; airplane 0.75 / 0.44 and 0.22 / 0.04 (the
-airplane-mode phugoid with the SAS only is the slowest to die out).
-"""
-
-import math
+From the trim library's hover (nacelle 90 deg, 0 kt, sea level), helicopter mode at 40 KCAS
+(1,500 ft; where the SAS-only linear loop keeps a slow pitch-heave divergence, time to double
+above 50 s: see test_design) and airplane mode (nacelle 0, 180 KCAS, 1,500 ft), the ground 300 m
+below the start, the aircraft is disturbed (body rates +2 deg/s in roll and pitch, +1 deg/s in
+yaw; +1, +0.5, +0.5 m/s along the body axes) and flown hands-off for 45 s with the SAS only and
+with the SCAS on (the default step, float32, 50 Hz frames). The disturbance must die out: no
+divergence, and the attitude excursion of the last 10 s well below that of the first 15 s."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from control_design.trim import TrimCondition, Trimmer, enable_x64, sim_state
-from xv15gym.model import units as U
-from xv15gym.model.fcc import fcc_initial, load_fcc
+from xv15gym.model.fcc import load_fcc
 from xv15gym.model.params import load_params
 from xv15gym.model.pytree import replace
+from xv15gym.model.trim_library import start
 from xv15gym.model.types import calm_environment
 from xv15gym.simulate import fly
 
 DT = 0.02
 N = int(45.0 / DT)
+# Trim library entries (xv15gym/data/trim_library.json).
 POINTS = {
-    "hover": (90.0, 0.0, 40.0),
-    "heli-40kt": (90.0, 40.0, 40.0),
-    "airplane": (0.0, 180.0, 0.0),
+    "hover": "hover_n90_0kt_0ft_13000lb",
+    "heli-40kt": "corridor_n90_40kt_1500ft_13000lb",
+    "airplane": "airplane_n0_180kt_1500ft_13000lb",
 }
 
 
 @pytest.fixture(scope="module")
 def disturbed():
-    enable_x64()
-    tr = Trimmer()
-    trims = {
-        name: tr.trim(
-            TrimCondition(
-                airspeed=v * U.KT,
-                nacelle=math.radians(n),
-                flap=math.radians(fl),
-                altitude=300.0,
-            )
-        )
-        for name, (n, v, fl) in POINTS.items()
-    }
-    assert all(r.converged for r in trims.values())
-    jax.config.update("jax_enable_x64", False)
-    fp = load_fcc()
-    pf = replace(load_params(dtype=jnp.float32), fcc=fp)
+    pf = replace(load_params(dtype=jnp.float32), fcc=load_fcc())
     runner = jax.jit(fly)
+    # The ground 300 m below the start (a sea-level hover trim's CG is at the origin).
+    env = replace(calm_environment(), ground_altitude=jnp.float32(-300.0))
     f = jnp.float32
 
     def run(name, scas):
-        x0, c0 = sim_state(trims[name], f)
-        c = replace(c0, sas=f(1.0), scas=f(scas), nacelle_switch=f(0.0))
-        x = replace(x0, fcc=fcc_initial(fp, x0, c))
+        p, x, c = start(POINTS[name], pf, scas=scas)
         x = replace(
             x,
             omega_body=x.omega_body + jnp.asarray(np.radians([2.0, 2.0, 1.0]), f),
             vel_body=x.vel_body + jnp.asarray([1.0, 0.5, 0.5], f),
         )
         sched = jax.tree_util.tree_map(lambda a: jnp.full((N,), a, f), c)
-        _, logs = runner(pf, x, sched, calm_environment(), jax.random.PRNGKey(0))
+        _, logs = runner(p, x, sched, env, jax.random.PRNGKey(0))
         return {k: np.asarray(v) for k, v in logs.items()}
 
     return run

@@ -1,6 +1,7 @@
-"""Step tests of the FCC on the nonlinear model (real blades, float32, 50 Hz frames).
+"""Step tests of the FCC on the nonlinear model (the default step, float32, 50 Hz frames).
 
-From trims in hover (nacelle 90, 0 kt) and in airplane mode (nacelle 0, 180 kt): with the SCAS on
+From the trim library's sea-level hover (nacelle 90, 0 kt) and its airplane-mode cruise
+(nacelle 0, 180 KCAS at 1,500 ft), the ground 150 m below the start: with the SCAS on
 a stick step commands an attitude change (20 deg per unit pitch stick, 30 deg per unit roll
 stick; fcc.toml) that is reached and held; pedals command a yaw rate in hover (20 deg/s per unit
 pedal) and, at speed, the turn hold keeps the lateral acceleration at its reference (zero pedal:
@@ -8,18 +9,15 @@ coordinated) through a banked turn. With the SAS only the same pitch step gives 
 response that keeps pitching (no attitude hold), the behaviour of the seed's Fig. 10.
 """
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from control_design.trim import TrimCondition, Trimmer, enable_x64, sim_state
-from xv15gym.model import units as U
-from xv15gym.model.fcc import fcc_initial, load_fcc
+from xv15gym.model.fcc import load_fcc
 from xv15gym.model.params import load_params
 from xv15gym.model.pytree import replace
+from xv15gym.model.trim_library import start
 from xv15gym.model.types import calm_environment
 from xv15gym.simulate import fly
 
@@ -28,29 +26,22 @@ N = 500  # 10 s
 T = np.arange(N) * DT
 
 
+# Trim library entries (xv15gym/data/trim_library.json): sea-level hover and 180 KCAS in
+# airplane mode at 1,500 ft.
+STARTS = {"hover": "hover_n90_0kt_0ft_13000lb", "airplane": "airplane_n0_180kt_1500ft_13000lb"}
+
+
 @pytest.fixture(scope="module")
 def setup():
-    enable_x64()
-    tr = Trimmer()
-    trims = {
-        "hover": tr.trim(
-            TrimCondition(airspeed=0.0, nacelle=math.pi / 2, flap=math.radians(40), altitude=150.0)
-        ),
-        "airplane": tr.trim(
-            TrimCondition(airspeed=180 * U.KT, nacelle=0.0, flap=0.0, altitude=150.0)
-        ),
-    }
-    assert all(r.converged for r in trims.values())
-    jax.config.update("jax_enable_x64", False)
-    fp = load_fcc()
-    pf = replace(load_params(dtype=jnp.float32), fcc=fp)
+    pf = replace(load_params(dtype=jnp.float32), fcc=load_fcc())
     runner = jax.jit(fly)
+    # The ground 150 m below the start (a sea-level hover trim's CG is at the origin).
+    env = replace(calm_environment(), ground_altitude=jnp.float32(-150.0))
 
     def run(case, scas, d_long=0.0, d_lat=0.0, d_ped=0.0, t_step=1.0):
-        x0, c0 = sim_state(trims[case], jnp.float32)
+        p, x, c0 = start(STARTS[case], pf, scas=scas)
         f = jnp.float32
-        c = replace(c0, sas=f(1.0), scas=f(scas), nacelle_switch=f(0.0))
-        x = replace(x0, fcc=fcc_initial(fp, x0, c))
+        c = c0
         sched = jax.tree_util.tree_map(lambda a: jnp.full((N,), a, f), c)
         on = T >= t_step
         sched = replace(
@@ -59,7 +50,7 @@ def setup():
             lat_stick=jnp.asarray(float(c0.lat_stick) + d_lat * on, f),
             pedal=jnp.asarray(float(c0.pedal) + d_ped * on, f),
         )
-        _, logs = runner(pf, x, sched, calm_environment(), jax.random.PRNGKey(0))
+        _, logs = runner(p, x, sched, env, jax.random.PRNGKey(0))
         logs = {k: np.asarray(v) for k, v in logs.items()}
         assert not logs["diverged"].any()
         return logs

@@ -80,6 +80,16 @@ def cmd_trim(args) -> int:
     from control_design.trim import Trimmer, summary
 
     tr = Trimmer()
+    if args.library:
+        from control_design.trim_library import generate
+
+        res = generate(trimmer=tr, progress=not args.json)
+        if args.json:
+            print(json.dumps(res, indent=1))
+        else:
+            state = "written" if res["written"] else "unchanged (already current)"
+            print(f"xv15 trim --library: {res['points']} points, {state}: {res['library']}")
+        return 0
     if args.corridor:
         from control_design.corridor import run_corridor
 
@@ -183,9 +193,8 @@ def cmd_sim(args) -> int:
         print("xv15 sim: hover trim did not converge", file=sys.stderr)
         return 1
     t_trim = time.perf_counter() - t0
-    jax.config.update("jax_enable_x64", False)
     p32 = load_params(dtype=jnp.float32)
-    x0, c0 = sim_state(r, jnp.float32)
+    x0, c0 = sim_state(r, jnp.float32, tr.params)
     config = REAL_BLADES if args.real_blades else SimConfig()
     n = int(round(args.duration / config.dt))
     t = np.arange(n) * config.dt
@@ -308,7 +317,6 @@ def cmd_design(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    _need("casadi", "design")
     from xv15gym.demo import run_demo
 
     summ = run_demo(
@@ -352,6 +360,12 @@ def main(argv: list[str] | None = None) -> int:
     _condition_args(t)
     t.add_argument("--json", action="store_true")
     t.add_argument("--corridor", action="store_true", help="sweep the conversion corridor")
+    t.add_argument(
+        "--library",
+        action="store_true",
+        help="regenerate the shipped trim library (xv15gym/data/trim_library.json) from "
+        "control_design/data/trim_library.toml; files left untouched when already current",
+    )
     t.add_argument(
         "--free-nacelle",
         action="store_true",

@@ -36,9 +36,11 @@ import numpy as np
 from xv15gym.model import units as U
 from xv15gym.model.fcc import FCCParams, fcc_initial
 from xv15gym.model.frames import dcm_ned_from_body
+from xv15gym.model.initial import on_ground
 from xv15gym.model.integrate import SimConfig, step
 from xv15gym.model.params import DATA_DIR, Params, load_toml
 from xv15gym.model.pytree import pytree_dataclass, replace
+from xv15gym.model.signals import SENSORS
 from xv15gym.model.types import Controls, Environment, State
 
 Array = jnp.ndarray
@@ -141,12 +143,10 @@ def pilot(
 ) -> tuple[PilotState, Controls]:
     """One frame of the scripted pilot: instruments (sensors, position) to controls."""
     f = x.vel_body.dtype
-    s = x.sensors
-    phi, theta, psi = s[0], s[1], s[2]
-    p, q, r = s[3], s[4], s[5]
-    ay = s[7]
-    cas = s[9]
-    h = s[10]
+    sv = SENSORS.unpack(x.sensors)
+    phi, theta, psi = sv.phi, sv.theta, sv.psi
+    p, q, r = sv.p, sv.q, sv.r
+    ay, cas, h = sv.ay, sv.cas, sv.altitude
     dcm = dcm_ned_from_body(x.quat)
     v_ned = dcm @ x.vel_body
     hdot = -v_ned[2]
@@ -329,25 +329,6 @@ DEMO_COLUMNS = [
 ]
 
 
-def initial_on_ground(p: Params, x_hover: State, c_hover: Controls) -> State:
-    """The hover trim's rotor, engine and governor states with the aircraft at rest on its
-    gear at the origin (wheels just touching, wings level, heading north)."""
-    dt = x_hover.vel_body.dtype
-    cg_height = p.gear_pos[0, 2] + p.gear_stroke - p.cg_ref[2]
-    z3 = jnp.zeros(3, dt)
-    quat = jnp.array([1.0, 0.0, 0.0, 0.0], dt)
-    sens = x_hover.sensors.at[0:9].set(0.0).at[9].set(0.0).at[10].set(cg_height - 0.02)
-    return replace(
-        x_hover,
-        pos_ned=jnp.stack([0.0, 0.0, -(cg_height - 0.02)]).astype(dt),
-        vel_body=z3,
-        quat=quat,
-        omega_body=z3,
-        sensors=sens,
-        time=jnp.zeros((), dt),
-    )
-
-
 def fly_demo(
     params: Params,
     x0: State,
@@ -369,7 +350,7 @@ def fly_demo(
         phase=jnp.zeros((), jnp.int32),
         phase_time=jnp.zeros((), f),
         lever_int=jnp.asarray(c0.collective, f),
-        theta_int=jnp.asarray(x0.sensors[1], f),
+        theta_int=jnp.asarray(x0.sensors[SENSORS.index["theta"]], f),
         lon_int=jnp.asarray(c0.long_stick, f),
         lat_int=jnp.asarray(c0.lat_stick, f),
         switch=jnp.zeros((), f),
@@ -412,39 +393,30 @@ def fly_demo(
     return xf, logs
 
 
-def prepare(mission: Mission, altitude_ft: float = 0.0):
-    """Trim in hover (CasADi, float64), then build the float32 parameters with the FCC, the
-    initial state on the ground and the pilot constants."""
-    from control_design.trim import TrimCondition, Trimmer, sim_state
+# The trim library entry the demo takes off from: hover at sea level at the gross weight.
+START_ENTRY = "hover_n90_0kt_0ft_13000lb"
 
-    tr = Trimmer()
-    r = tr.trim(
-        TrimCondition(
-            airspeed=0.0,
-            nacelle=math.radians(90.0),
-            flap=math.radians(40.0),
-            altitude=altitude_ft * U.FT,
-        )
-    )
-    if not r.converged:
-        raise RuntimeError("hover trim did not converge")
-    jax.config.update("jax_enable_x64", False)
+
+def prepare(mission: Mission):
+    """The float32 parameters with the FCC, the initial state on the ground (the trim library's
+    sea-level hover's rotor, engine and governor states; no solver) and the pilot
+    constants."""
     from xv15gym.model.fcc import load_fcc
     from xv15gym.model.params import load_params
+    from xv15gym.model.trim_library import start
 
-    p = load_params(dtype=jnp.float32)
-    fp = load_fcc(dtype=jnp.float32)
-    pf = replace(p, fcc=fp)
-    xh, ch = sim_state(r, jnp.float32)
-    x0 = initial_on_ground(p, xh, ch)
     f = jnp.float32
+    p = load_params(dtype=f)
+    fp = load_fcc(dtype=f)
+    pf = replace(p, fcc=fp)
+    s = start(START_ENTRY, pf)
     c0 = replace(
-        ch,
+        s.controls,
         sas=jnp.ones((), f),
         scas=jnp.full((), 1.0 if mission.scas else 0.0, f),
         nacelle_switch=jnp.zeros((), f),
     )
-    x0 = replace(x0, fcc=fcc_initial(fp, x0, c0))
+    x0 = on_ground(s.params, s.state, c0)
     consts = _pilot_constants(fp, load_envelope(), mission)
     return pf, x0, c0, consts
 
@@ -682,7 +654,8 @@ def write_log(path: Path, logs: dict) -> list[str]:
 
 
 def run_flight(mission: Mission, seed: int = 0, prepared=None):
-    """Trim, fly the mission (one jitted scan) and return (cropped logs, prepared inputs)."""
+    """Fly the mission (one jitted scan) from the prepared start; return (cropped logs, prepared
+    inputs)."""
     from xv15gym.model.types import calm_environment
 
     pf, x0, c0, k = prepared if prepared is not None else prepare(mission)

@@ -8,8 +8,10 @@ import jax.numpy as jnp
 import pytest
 
 from xv15gym.model.atmosphere import dryden_initial
+from xv15gym.model.fcc import fcc_initial
 from xv15gym.model.frames import quat_from_euler
-from xv15gym.model.types import Controls, State
+from xv15gym.model.pytree import replace
+from xv15gym.model.types import Controls, State, pilot_controls
 
 FLAP_40 = math.radians(40.0)
 COLLECTIVE_10 = math.radians(10.0)
@@ -49,7 +51,7 @@ def make_state(
     om = p.omega_helicopter if rotor_speed is None else rotor_speed
     pw = 0.5 * float(p.power_max) if engine_power is None else engine_power
     rotor3 = lambda v0: jnp.tile(jnp.asarray([v0, 0.0, 0.0], dtype), (2, 1))  # noqa: E731
-    return State(
+    x = State(
         pos_ned=jnp.asarray([0.0, 0.0, -altitude], dtype),
         vel_body=jnp.asarray(vel_body, dtype),
         quat=quat_from_euler(*(jnp.asarray(e, dtype) for e in euler)),
@@ -69,7 +71,9 @@ def make_state(
         sensors=a(0.0, (11,)),
         turbulence=dryden_initial(dtype),
         time=a(0.0),
+        fcc=None,
     )
+    return replace(x, fcc=fcc_initial(None, x, pilot_controls(dtype=dtype)))
 
 
 def make_controls(
@@ -84,17 +88,17 @@ def make_controls(
     gear=0.0,
     brake=0.0,
 ) -> Controls:
-    """Pilot controls (normalised sticks, nacelle and flap in rad)."""
-    a = lambda v: jnp.asarray(v, dtype)  # noqa: E731
-    return Controls(
-        long_stick=a(long_stick),
-        lat_stick=a(lat_stick),
-        pedal=a(pedal),
-        collective=a(collective),
-        nacelle=a(nacelle),
-        flap=a(flap),
-        gear=a(gear),
-        brake=a(brake),
+    """Pilot controls (normalised sticks, nacelle and flap in rad; SAS on, SCAS off)."""
+    return pilot_controls(
+        long_stick=long_stick,
+        lat_stick=lat_stick,
+        pedal=pedal,
+        collective=collective,
+        nacelle=nacelle,
+        flap=flap,
+        gear=gear,
+        brake=brake,
+        dtype=dtype,
     )
 
 

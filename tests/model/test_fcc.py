@@ -26,6 +26,7 @@ from xv15gym.model.fcc import (
     GAIN_NAMES,
     GAINS_FILE,
     PROVENANCE_FILE,
+    FCCState,
     check_provenance,
     data_fingerprint,
     fcc_initial,
@@ -35,11 +36,11 @@ from xv15gym.model.fcc import (
 )
 from xv15gym.model.params import DataError, load_params
 from xv15gym.model.pytree import replace
+from xv15gym.model.signals import SENSORS
 from xv15gym.model.types import Controls
 
 F32 = jnp.float32
 DT = 0.02  # the FCC frame (SimConfig.dt)
-SENSORS = ("phi", "theta", "psi", "p", "q", "r", "ax", "ay", "az", "cas", "alt")
 G = {n: i for i, n in enumerate(GAIN_NAMES)}
 DB = 0.02  # fcc.toml [pilot] stick_deadband
 HOVER = (90.0, 0.0)  # (nacelle deg, CAS kt): designed table points
@@ -72,11 +73,11 @@ def aircraft(params32, state_factory):
     """``at(nacelle_deg, cas_kt, **sensors)``: a State whose sensors read the given values."""
 
     def at(nacelle_deg=HOVER[0], cas_kt=HOVER[1], **sens):
-        s = dict.fromkeys(SENSORS, 0.0)
-        s.update(az=-U.G0, alt=500.0, cas=cas_kt * U.KT)
+        s = dict.fromkeys(SENSORS.names, 0.0)
+        s.update(az=-U.G0, altitude=500.0, cas=cas_kt * U.KT)
         s.update(sens)
         x = state_factory(params32, nacelle=math.radians(nacelle_deg))
-        return replace(x, sensors=jnp.asarray([s[n] for n in SENSORS], F32))
+        return replace(x, sensors=jnp.asarray([s[n] for n in SENSORS.names], F32))
 
     return at
 
@@ -225,16 +226,32 @@ def test_sas_and_scas_off_pass_the_pilot_sticks(fp, frame, aircraft, sticks):
         np.testing.assert_allclose(np.asarray(outs[0].sticks), [1.0, -1.0, 1.0], atol=1e-6)
 
 
-def test_sas_switch_none_means_on(fp, frame, aircraft):
+def test_sas_switch_off_removes_the_sas_output(fp, frame, aircraft):
     x = aircraft(q=0.02)
     c_on = pilot()
     fs = fcc_initial(fp, aircraft(), c_on)
     _, on = frame(fp, fs, x, c_on, DT)
-    _, none = frame(fp, fs, x, replace(c_on, sas=None), DT)
     _, off = frame(fp, fs, x, pilot(sas=0.0), DT)
     assert float(on.sas[0]) > 1e-3
-    np.testing.assert_allclose(np.asarray(none.sas), np.asarray(on.sas), rtol=1e-6)
     assert float(off.sas[0]) == 0.0
+
+
+def test_controls_and_state_have_no_optional_members(aircraft):
+    """Every member of Controls is required (a switch left out would change the pytree and
+    the jit signature), and a State always carries FCC states, with or without an FCC."""
+    c = pilot()
+    kw = {f: getattr(c, f) for f in ("long_stick", "lat_stick", "pedal", "collective")}
+    kw |= {f: getattr(c, f) for f in ("nacelle", "flap", "gear", "brake")}
+    with pytest.raises(TypeError, match="sas"):
+        Controls(**kw)
+    assert all(
+        leaf is not None for leaf in jax.tree_util.tree_leaves(c, is_leaf=lambda v: v is None)
+    )
+    x = aircraft()
+    assert isinstance(x.fcc, FCCState)
+    assert jax.tree_util.tree_structure(x) == jax.tree_util.tree_structure(
+        jax.tree_util.tree_map(jnp.zeros_like, x)
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -700,7 +717,7 @@ def test_step_requires_fcc_states_when_params_carry_an_fcc(params32, fp, aircraf
     with pytest.raises(ValueError, match="fcc_initial"):
         step(
             replace(params32, fcc=fp),
-            aircraft(),
+            replace(aircraft(), fcc=None),
             pilot(),
             calm_environment(F32),
             jax.random.PRNGKey(0),

@@ -9,11 +9,12 @@ import pytest
 
 from xv15gym.model import units as U
 from xv15gym.model.atmosphere import dryden_initial
+from xv15gym.model.fcc import fcc_initial
 from xv15gym.model.frames import quat_from_euler
 from xv15gym.model.integrate import SimConfig
 from xv15gym.model.params import load_params
 from xv15gym.model.pytree import replace
-from xv15gym.model.types import Controls, State, calm_environment
+from xv15gym.model.types import State, calm_environment, pilot_controls
 from xv15gym.simulate import fly
 
 FINE = SimConfig(substeps=20, stages=4)  # 1 ms RK4 steps (same rotor model): the reference
@@ -26,7 +27,7 @@ def _on_the_gear(p, height, vel_body, omega_body):
     f32 = jnp.float32
     z = lambda *s: jnp.zeros(s, f32)  # noqa: E731
     cg_height = float(p.gear_pos[0, 2] + p.gear_stroke - p.cg_ref[2])
-    return State(
+    x = State(
         pos_ned=jnp.array([0.0, 0.0, -cg_height - height], f32),
         vel_body=jnp.asarray(vel_body, f32),
         quat=quat_from_euler(f32(0.0), f32(0.0), f32(0.0)),
@@ -46,22 +47,15 @@ def _on_the_gear(p, height, vel_body, omega_body):
         sensors=z(11),
         turbulence=dryden_initial(f32),
         time=z(),
+        fcc=None,
     )
+    return replace(x, fcc=fcc_initial(None, x, pilot_controls()))
 
 
 def _hold(n, brake, collective=0.0):
     """``n`` env steps of fixed controls: thrust lever down, nacelles at 90, gear down."""
     f32 = jnp.float32
-    c = Controls(
-        long_stick=f32(0.0),
-        lat_stick=f32(0.0),
-        pedal=f32(0.0),
-        collective=f32(collective),
-        nacelle=f32(math.pi / 2),
-        flap=f32(math.radians(40)),
-        gear=f32(1.0),
-        brake=f32(brake),
-    )
+    c = pilot_controls(collective=collective, flap=math.radians(40), brake=brake)
     return jax.tree_util.tree_map(lambda a: jnp.full((n,), a, f32), c)
 
 

@@ -126,3 +126,24 @@ def test_sizes(n):
         np.asarray(rng.normal(key, n, jnp.float32)),
         np.asarray(jax.random.normal(key, (n,), jnp.float32)),
     )
+
+
+def test_split_and_uniform_equal_jax_random_bit_for_bit_in_fewer_launches():
+    for key in _keys(50):
+        np.testing.assert_array_equal(
+            np.asarray(jax.jit(lambda k: rng.split(k, 3))(key)),
+            np.asarray(jax.random.split(key, 3)),
+        )
+        for dt in (jnp.float32,):
+            ours = jax.jit(lambda k, d=dt: rng.uniform(k, 4, d, -2.0, 3.0))(key)
+            ref = jax.random.uniform(key, (4,), dt, -2.0, 3.0)
+            np.testing.assert_array_equal(np.asarray(ours), np.asarray(ref))
+    keys = jax.random.split(jax.random.PRNGKey(5), 64)
+    np.testing.assert_array_equal(
+        np.asarray(jax.jit(jax.vmap(rng.split))(keys)), np.asarray(jax.vmap(jax.random.split)(keys))
+    )
+
+    def launches(f):
+        return launches_per_call(jax.jit(f).lower(keys[0]).compile().as_text())
+
+    assert launches(lambda k: rng.split(k, 2)) < launches(lambda k: jax.random.split(k, 2)) / 4

@@ -35,6 +35,7 @@ from xv15gym.model.fuselage import fuselage_loads
 from xv15gym.model.landing_gear import gear_loads
 from xv15gym.model.params import Params
 from xv15gym.model.rotor import RotorInput, RotorState, blade_azimuths, rotor_derivatives
+from xv15gym.model.signals import SENSORS
 from xv15gym.model.tail import TailInput, tail_loads
 from xv15gym.model.types import Controls, Environment, State
 from xv15gym.model.vec import dot3, mat_vec, norm3, rows_mat, set_component, small_sum
@@ -43,6 +44,8 @@ from xv15gym.model.wing import WingInput, wing_loads
 Array = jnp.ndarray
 
 _HALF_PI = 0.5 * jnp.pi
+# The measured vector below is built as (euler, body rates, specific force, CAS, altitude).
+SENSORS.require(["phi", "theta", "psi", "p", "q", "r", "ax", "ay", "az", "cas", "altitude"])
 
 
 class Outputs(NamedTuple):
@@ -287,7 +290,7 @@ def derivatives(
     omega_dot = _solve3(inertia, m_ext - jnp.cross(om, mat_vec(inertia, om)))
     accel = f_ext / p.mass
 
-    # Sensors: first-order lags (heading error wrapped).
+    # Sensors: first-order lags (heading error wrapped), in the order of ``SENSORS``.
     meas = jnp.concatenate([euler, om, accel, jnp.stack([cas, altitude])])
     taus = jnp.concatenate(
         [
@@ -298,7 +301,8 @@ def derivatives(
         ]
     )
     err = meas - x.sensors
-    err = set_component(err, 2, jnp.arctan2(jnp.sin(err[2]), jnp.cos(err[2])))
+    i_psi = SENSORS.index["psi"]
+    err = set_component(err, i_psi, jnp.arctan2(jnp.sin(err[i_psi]), jnp.cos(err[i_psi])))
     sens_dot = err / taus
 
     dx = State(
@@ -321,6 +325,9 @@ def derivatives(
         sensors=sens_dot,
         turbulence=jax.tree_util.tree_map(jnp.zeros_like, x.turbulence),
         time=jnp.ones((), dt),
+        # Discrete states (advanced once per frame by ``fcc.fcc_update``, not integrated); the
+        # integrator's stage states leave them out (None).
+        fcc=jax.tree_util.tree_map(jnp.zeros_like, x.fcc),
     )
     out = Outputs(
         accel_body=accel,

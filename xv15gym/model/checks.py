@@ -50,10 +50,7 @@ def validate_controls(
     flap settings (``params``, default the bundled aircraft: nacelle 0..95 deg, flap 0..75 deg)."""
     ranges = _ranges(params)
     for f in dataclasses.fields(Controls):
-        raw = getattr(c, f.name)
-        if raw is None and f.default is None:
-            continue  # optional switch left at its default
-        v = np.asarray(raw)
+        v = np.asarray(getattr(c, f.name))
         if v.shape != batch_shape:
             raise ValueError(f"control {f.name!r} has shape {v.shape}, expected {batch_shape}")
         if not np.all(np.isfinite(v)):

@@ -49,8 +49,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from xv15gym.model import units as U
-from xv15gym.model.params import DATA_DIR, DataError, load_toml
+from xv15gym.model.params import DATA_DIR, DataError, files_fingerprint, load_toml
 from xv15gym.model.pytree import pytree_dataclass
+from xv15gym.model.signals import SENSORS
 from xv15gym.model.tables import Table, lookup, make_table
 
 Array = jnp.ndarray
@@ -181,12 +182,7 @@ class FCCOutputs(NamedTuple):
 # ----------------------------------------------------------------------------------------------
 def data_fingerprint(data_dir: Path = DATA_DIR) -> str:
     """SHA-256 over the data files the gain design depends on (names and contents)."""
-    h = hashlib.sha256()
-    for pattern in _FINGERPRINT_GLOBS:
-        for f in sorted(data_dir.glob(pattern)):
-            h.update(f.relative_to(data_dir).as_posix().encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()
+    return files_fingerprint(data_dir, _FINGERPRINT_GLOBS)
 
 
 def read_gain_table(path: Path = GAINS_FILE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -322,10 +318,13 @@ def load_fcc(
 def fcc_initial(fp: FCCParams | None, x, c) -> FCCState:
     """FCC state synchronised with a flight state and its controls (bumpless start from trim):
     washouts at the current rates, references at the current attitude and sticks, SCAS
-    "already engaged" when ``c.scas`` is on, nacelle target at the current nacelle angle."""
+    "already engaged" when ``c.scas`` is on, nacelle target at the current nacelle angle.
+    The same with or without an FCC in the parameters (``fp`` is not read): a state always
+    carries FCC states."""
     dt = x.vel_body.dtype
     om = x.omega_body
-    att = x.sensors[1::-1]  # theta, phi
+    sv = SENSORS.unpack(x.sensors)
+    att = jnp.stack([sv.theta, sv.phi])
     sticks = jnp.clip(jnp.stack([c.long_stick, c.lat_stick, c.pedal]), -1.0, 1.0).astype(dt)
     z = jnp.zeros((), dt)
     return FCCState(
@@ -337,7 +336,7 @@ def fcc_initial(fp: FCCParams | None, x, c) -> FCCState:
         integ=jnp.zeros(3, dt),
         scas_out=jnp.zeros(3, dt),
         residual=jnp.zeros(3, dt),
-        scas_prev=jnp.asarray(0.0 if c.scas is None else c.scas, dt),
+        scas_prev=jnp.asarray(c.scas, dt),
         nacelle_target=x.nacelle,
         switch_prev=z,
     )
@@ -372,8 +371,8 @@ def fcc_update(fp: FCCParams, fs: FCCState, x, c, dt: float) -> tuple[FCCState, 
         c: pilot controls (``sas``, ``scas`` and ``nacelle_switch`` included).
         dt: frame time, s.
     """
-    s = x.sensors
-    phi, theta, p, q, r, ay, cas = s[0], s[1], s[3], s[4], s[5], s[7], s[9]
+    sv = SENSORS.unpack(x.sensors)
+    phi, theta, p, q, r, ay, cas = sv.phi, sv.theta, sv.p, sv.q, sv.r, sv.ay, sv.cas
     k = lookup(fp.gains, x.nacelle, cas)
     clamped = (cas < fp.cas_range[0]) | (cas > fp.cas_range[1])
 
@@ -386,7 +385,7 @@ def fcc_update(fp: FCCParams, fs: FCCState, x, c, dt: float) -> tuple[FCCState, 
     rates = jnp.stack([q, p, r])
     washout = _low_pass(fs.washout, rates, fp.washout_tau, dt)
     k_sas = jnp.stack([k[G["k_q_sas"]], k[G["k_p_sas"]], k[G["k_r_sas"]]])
-    sas_on = True if c.sas is None else c.sas > 0.5
+    sas_on = c.sas > 0.5
     sas = jnp.where(
         sas_on, jnp.clip(k_sas * (rates - washout), -fp.sas_authority, fp.sas_authority), 0.0
     )
@@ -398,7 +397,7 @@ def fcc_update(fp: FCCParams, fs: FCCState, x, c, dt: float) -> tuple[FCCState, 
     retention = jnp.where(sas_on, jnp.concatenate([ret, jnp.zeros_like(ret[:1])]), 0.0)
 
     # SCAS engagement logic.
-    on = jnp.asarray(False) if c.scas is None else c.scas > 0.5
+    on = c.scas > 0.5
     was = fs.scas_prev > 0.5
     engage = on & ~was
     stick_ref = jnp.where(engage, pil, fs.stick_ref)
@@ -464,7 +463,7 @@ def fcc_update(fp: FCCParams, fs: FCCState, x, c, dt: float) -> tuple[FCCState, 
 
     dtp = fs.washout.dtype
     # Nacelle control: a press moves the target to the next detent in its direction.
-    sw = jnp.zeros((), dtp) if c.nacelle_switch is None else c.nacelle_switch
+    sw = c.nacelle_switch
     up = (sw > 0.5) & (fs.switch_prev <= 0.5)
     down = (sw < -0.5) & (fs.switch_prev >= -0.5)
     tol = 1e-3

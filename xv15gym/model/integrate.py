@@ -491,9 +491,9 @@ def step(
     # frame; its discrete states stay out of the RK4 loop.
     fcc_out = None
     fcc_state = state.fcc
+    if fcc_state is None:
+        raise ValueError("the state has no FCC states (set them with fcc.fcc_initial)")
     if params.fcc is not None:
-        if fcc_state is None:
-            raise ValueError("params carry an FCC but the state has no FCC states (fcc_initial)")
         fcc_state, fcc_out = fcc_update(params.fcc, fcc_state, state, controls, config.dt)
         controls = replace(
             controls,
@@ -502,6 +502,7 @@ def step(
             pedal=fcc_out.sticks[2],
             nacelle=fcc_out.nacelle_cmd,
         )
+    # The FCC's discrete states stay out of the Runge-Kutta stages.
     state = replace(state, fcc=None)
     h = jnp.asarray(config.dt / config.substeps, dt)
     # Turbulence once per env step (exact discrete Dryden filter), plus the discrete gust.

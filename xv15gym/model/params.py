@@ -12,6 +12,7 @@ tables up with SI arguments.
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 import tomllib
 from collections.abc import Callable, Sequence
@@ -230,6 +231,18 @@ def _check_toml(
                 vals[key] = _finite(where, v) * kind
         out[section] = vals
     return out
+
+
+def files_fingerprint(data_dir: Path, globs: Sequence[str]) -> str:
+    """SHA-256 over the files matching ``globs`` under ``data_dir`` (relative names and
+    contents, in sorted order per pattern): what a generated artefact (the gain table, the trim
+    library) records of the data it was made from."""
+    h = hashlib.sha256()
+    for pattern in globs:
+        for f in sorted(Path(data_dir).glob(pattern)):
+            h.update(f.relative_to(data_dir).as_posix().encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def read_toml(path: Path, what: str = "data file") -> dict[str, Any]:

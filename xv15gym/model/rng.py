@@ -1,4 +1,5 @@
-"""Standard-normal draws for the turbulence: the numbers of ``jax.random.normal``, fewer kernels.
+"""Random draws with the numbers of ``jax.random`` and fewer kernels: normal and uniform draws
+and key splits (the turbulence, the environments' resets and their per-step keys).
 
 Why not ``jax.random.normal`` itself: on the CPU, JAX lowers its Threefry-2x32 hash as a loop
 over the hash's five groups of four rounds (which keeps the compile of large programs short),
@@ -62,6 +63,50 @@ def _threefry_key_data(key: jax.Array) -> jax.Array | None:
     return key
 
 
+def split(key: jax.Array, num: int = 2) -> jax.Array:
+    """``jax.random.split(key, num)`` for raw uint32 keys, bit for bit, as one fused kernel (JAX
+    lowers its split as the hash's loop: about 90 launches per split on the CPU, which a
+    Gymnasium env pays on every step). Other keys and settings go to ``jax.random.split``."""
+    data = _threefry_key_data(key)
+    if data is None or jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
+        return jax.random.split(key, num)
+    hi, lo = threefry2x32(data, jnp.zeros((num,), jnp.uint32), jnp.arange(num, dtype=jnp.uint32))
+    return jnp.stack([hi, lo], axis=-1)
+
+
+def _unit_floats(data: jax.Array, n: int, dtype: np.dtype) -> jax.Array:
+    """JAX's floats in [0, 1) of ``n`` draws under the key data (float32 or float64)."""
+    hi, lo = threefry2x32(data, jnp.zeros((n,), jnp.uint32), jnp.arange(n, dtype=jnp.uint32))
+    finfo = np.finfo(dtype)
+    if dtype == np.float32:
+        bits = hi ^ lo
+        uint = np.uint32
+    else:
+        bits = (hi.astype(jnp.uint64) << np.uint64(32)) | lo.astype(jnp.uint64)
+        uint = np.uint64
+    # The top mantissa bits under the exponent of 1.0 give [1, 2), less one.
+    one_bits = np.array(1.0, dtype).view(uint)
+    mant = (bits >> uint(finfo.bits - finfo.nmant)) | one_bits
+    return jax.lax.bitcast_convert_type(mant, dtype) - np.array(1.0, dtype)
+
+
+def _canonical(dtype) -> np.dtype:
+    # JAX's canonical dtype: None is its default float, float64 without x64 is float32.
+    return np.dtype(jax.dtypes.canonicalize_dtype(float if dtype is None else dtype))
+
+
+def uniform(key: jax.Array, n: int, dtype=None, minval=0.0, maxval=1.0) -> jax.Array:
+    """``n`` uniform draws on [minval, maxval), equal to
+    ``jax.random.uniform(key, (n,), dtype, minval, maxval)``."""
+    dtype = _canonical(dtype)
+    data = _threefry_key_data(key)
+    if data is None or dtype not in (np.float32, np.float64):
+        return jax.random.uniform(key, (n,), dtype, minval, maxval)
+    lo = jnp.asarray(minval, dtype)
+    hi = jnp.asarray(maxval, dtype)
+    return jnp.maximum(lo, _unit_floats(data, n, dtype) * (hi - lo) + lo)
+
+
 def normal(key: jax.Array, n: int, dtype=None) -> jax.Array:
     """``n`` standard-normal draws, equal to ``jax.random.normal(key, (n,), dtype)``.
 
@@ -74,24 +119,12 @@ def normal(key: jax.Array, n: int, dtype=None) -> jax.Array:
     Returns:
         Array of shape (n,).
     """
-    # JAX's canonical dtype: None is its default float, float64 without x64 is float32.
-    dtype = np.dtype(jax.dtypes.canonicalize_dtype(float if dtype is None else dtype))
+    dtype = _canonical(dtype)
     data = _threefry_key_data(key)
     if data is None or dtype not in (np.float32, np.float64):
         return jax.random.normal(key, (n,), dtype)
-    hi, lo = threefry2x32(data, jnp.zeros((n,), jnp.uint32), jnp.arange(n, dtype=jnp.uint32))
-    finfo = np.finfo(dtype)
-    if dtype == np.float32:
-        bits = hi ^ lo
-        uint = np.uint32
-    else:
-        bits = (hi.astype(jnp.uint64) << np.uint64(32)) | lo.astype(jnp.uint64)
-        uint = np.uint64
-    # JAX's uniform on [nextafter(-1, 0), 1): the top mantissa bits under the exponent of 1.0
-    # give [1, 2), shifted and scaled; then sqrt(2) erfinv(u).
-    one_bits = np.array(1.0, dtype).view(uint)
-    mant = (bits >> uint(finfo.bits - finfo.nmant)) | one_bits
-    floats = jax.lax.bitcast_convert_type(mant, dtype) - np.array(1.0, dtype)
+    floats = _unit_floats(data, n, dtype)
+    # JAX's uniform on [nextafter(-1, 0), 1), then sqrt(2) erfinv(u).
     lo_v = np.nextafter(np.array(-1.0, dtype), np.array(0.0, dtype), dtype=dtype)
     hi_v = np.array(1.0, dtype)
     u = jnp.maximum(lo_v, floats * (hi_v - lo_v) + lo_v)

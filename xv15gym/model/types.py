@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from typing import TYPE_CHECKING
 
 import jax.numpy as jnp
 
 from xv15gym.model.atmosphere import DrydenState
 from xv15gym.model.pytree import pytree_dataclass
+
+if TYPE_CHECKING:
+    from xv15gym.model.fcc import FCCState
 
 Array = jnp.ndarray
 
@@ -25,12 +29,15 @@ class Controls:
         flap: flap command, rad (flaperons follow at the GTRS ratio).
         gear: landing-gear command, 0 = up, 1 = down.
         brake: wheel brakes, 0 .. 1.
-        sas: SAS engaged, 1 or 0 (studies of the unaugmented airframe); None = 1.
-        scas: SCAS engaged, 0 or 1 (pilot switch); None = 0.
+        sas: SAS engaged, 1 or 0 (studies of the unaugmented airframe).
+        scas: SCAS engaged, 0 or 1 (pilot switch).
         nacelle_switch: nacelle switch, +1 toward helicopter mode, -1 toward airplane mode, 0
-            released (None = 0); a press moves the FCC's nacelle target to the next detent.
-            Only read when the parameters carry an FCC (``Params.fcc``), which then commands
-            the nacelle and ignores ``nacelle``.
+            released; a press moves the FCC's nacelle target to the next detent.
+            The three switches are only read when the parameters carry an FCC
+            (``Params.fcc``), which then commands the nacelle and ignores ``nacelle``.
+
+    Every member is an array (no optional members), so one pytree structure serves every use
+    and a jitted step compiles once; :func:`pilot_controls` fills the switches' defaults.
     """
 
     long_stick: Array
@@ -41,9 +48,42 @@ class Controls:
     flap: Array
     gear: Array
     brake: Array
-    sas: Array | None = None
-    scas: Array | None = None
-    nacelle_switch: Array | None = None
+    sas: Array
+    scas: Array
+    nacelle_switch: Array
+
+
+def pilot_controls(
+    *,
+    long_stick=0.0,
+    lat_stick=0.0,
+    pedal=0.0,
+    collective=0.0,
+    nacelle=0.5 * math.pi,
+    flap=0.0,
+    gear=1.0,
+    brake=0.0,
+    sas=1.0,
+    scas=0.0,
+    nacelle_switch=0.0,
+    dtype=jnp.float32,
+) -> Controls:
+    """:class:`Controls` with every member an array of ``dtype`` (sticks centred, lever down,
+    helicopter mode, flaps up, gear down, SAS on, SCAS off, switch released unless given)."""
+    a = lambda v: jnp.asarray(v, dtype)  # noqa: E731
+    return Controls(
+        long_stick=a(long_stick),
+        lat_stick=a(lat_stick),
+        pedal=a(pedal),
+        collective=a(collective),
+        nacelle=a(nacelle),
+        flap=a(flap),
+        gear=a(gear),
+        brake=a(brake),
+        sas=a(sas),
+        scas=a(scas),
+        nacelle_switch=a(nacelle_switch),
+    )
 
 
 @pytree_dataclass
@@ -89,8 +129,10 @@ class State:
         sensors: (11,) sensed phi, theta, psi, p, q, r, ax, ay, az (m/s^2), CAS (m/s), altitude (m).
         turbulence: Dryden filter states.
         time: simulated time, s.
-        fcc: flight-control-computer states (``xv15gym.model.fcc.FCCState``), or None when the
-            airframe flies without an FCC.
+        fcc: flight-control-computer states (``xv15gym.model.fcc.FCCState``); always present
+            (``fcc.fcc_initial``), carried unchanged when the parameters have no FCC, so the
+            state's structure does not depend on the aircraft's configuration. (The
+            integrator's internal stage states leave it out.)
     """
 
     pos_ned: Array
@@ -112,7 +154,7 @@ class State:
     sensors: Array
     turbulence: DrydenState
     time: Array
-    fcc: Any = None
+    fcc: FCCState
 
 
 def calm_environment(dtype=jnp.float32) -> Environment:

@@ -83,3 +83,35 @@ def atan2(y: Array, x: Array) -> Array:
     a = jnp.where(swap, 0.5 * jnp.pi - a, a)
     a = jnp.where(x < 0.0, jnp.pi - a, a)
     return jnp.where(y < 0.0, -a, a)
+
+
+# XLA:CPU fuses a concatenate with at most this many operands into one kernel.
+_CONCAT_FUSION_MAX = 8
+
+
+def assemble(parts) -> Array:
+    """``jnp.concatenate`` of scalars and vectors (scalars as length-1 pieces), built as
+    concatenates of at most eight operands each: runs of scalars are stacked first, and wide
+    joins nest. Plain ``jnp.stack`` of a dozen scalars is several kernels on the CPU."""
+    pieces: list[Array] = []
+    run: list[Array] = []
+
+    def flush():
+        for i in range(0, len(run), _CONCAT_FUSION_MAX):
+            pieces.append(jnp.stack(run[i : i + _CONCAT_FUSION_MAX]))
+        run.clear()
+
+    for p in parts:
+        p = jnp.asarray(p)
+        if p.ndim == 0:
+            run.append(p)
+        else:
+            flush()
+            pieces.append(p.reshape(-1))
+    flush()
+    while len(pieces) > _CONCAT_FUSION_MAX:
+        pieces = [
+            jnp.concatenate(pieces[i : i + _CONCAT_FUSION_MAX])
+            for i in range(0, len(pieces), _CONCAT_FUSION_MAX)
+        ]
+    return jnp.concatenate(pieces) if len(pieces) > 1 else pieces[0]
