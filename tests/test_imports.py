@@ -1,6 +1,9 @@
 """``xv15gym.model`` imports nothing but jax, numpy and the standard library (house style).
 
 Checked in a fresh interpreter, so that what other tests imported does not hide a dependency.
+``import xv15gym`` itself registers the environments with Gymnasium (a core dependency), so
+the model's own imports are measured against what the package's import already brought, and
+its sources are checked not to import Gymnasium themselves.
 """
 
 from __future__ import annotations
@@ -9,11 +12,12 @@ import json
 import subprocess
 import sys
 
-HEAVY = ["casadi", "control", "torch", "stable_baselines3", "pygame", "matplotlib", "gymnasium"]
+HEAVY = ["casadi", "control", "torch", "stable_baselines3", "pygame", "matplotlib", "flax"]
 
 PROBE = """
 import importlib, json, pkgutil, sys
 import jax, jax.numpy, numpy
+import xv15gym
 before = {m.split(".")[0] for m in sys.modules}
 import xv15gym.model
 names = sorted(m.name for m in pkgutil.iter_modules(xv15gym.model.__path__, "xv15gym.model."))
@@ -39,3 +43,13 @@ def test_model_package_imports_no_optional_dependency():
     assert not leaked, f"xv15gym.model pulls in {leaked}"
     # Beyond what jax and numpy bring, only the standard library.
     assert found["new_third_party"] == [], found["new_third_party"]
+
+
+def test_model_sources_import_no_gymnasium():
+    from pathlib import Path
+
+    import xv15gym.model
+
+    for f in Path(xv15gym.model.__file__).parent.glob("*.py"):
+        text = f.read_text(encoding="utf-8")
+        assert "import gymnasium" not in text and "from gymnasium" not in text, f.name

@@ -8,12 +8,19 @@ nor the aircraft data, and ``runtime.one_core_runtime()`` can still be called af
     params = xg.load_aircraft()                     # the XV-15 with its FCC, float32
     s = xg.start("hover_n90_0kt_0ft_13000lb", params, scas=True)   # from the trim library
     x, info = xg.step(s.params, s.state, s.controls, xg.calm_environment(), key)
+
+    import gymnasium as gym
+    env = gym.make("XV15-Helo-v0")                  # registered on import of xv15gym
 """
 
 from xv15gym.runtime import xla_cpu_defaults as _xla_cpu_defaults
 
 # Before anything creates JAX's backends: XLA:CPU's code generation for this model (runtime.py).
 _xla_cpu_defaults()
+
+from xv15gym.envs.registration import ENV_IDS, register_envs  # noqa: E402
+
+register_envs()
 
 # name -> (module, attribute)
 _EXPORTS = {
@@ -37,9 +44,12 @@ _EXPORTS = {
     "perturb": ("xv15gym.model.initial", "perturb"),
     "Perturbation": ("xv15gym.model.initial", "Perturbation"),
     "SENSORS": ("xv15gym.model.signals", "SENSORS"),
+    "make_env": ("xv15gym.envs.make", "make_env"),
+    "XV15Env": ("xv15gym.envs.gym_env", "XV15Env"),
+    "XV15VectorEnv": ("xv15gym.envs.vector", "XV15VectorEnv"),
 }
 
-__all__ = ["load_aircraft", *_EXPORTS]
+__all__ = ["ENV_IDS", "load_aircraft", *_EXPORTS]
 
 
 def load_aircraft(fcc: bool = True, dtype=None):

@@ -1,0 +1,311 @@
+"""The Gymnasium shell of one XV-15: a ``gymnasium.Env`` over the functional core.
+
+The shell owns the episode state (on the device, as one flat vector) and the PRNG key, and makes
+one jitted call per ``step``; it checks the action on the host first (a clear error for a
+non-finite, wrongly shaped or non-numeric action; out-of-range values are clipped to the action
+space, as documented) and returns numpy observations and plain Python values in a fresh ``info``
+dict each call. The compiled functions are shared by every env of the same id and keywords in a
+process (a new env does not compile again).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from typing import Any
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from xv15gym.display import Readout
+from xv15gym.envs.core import REASONS, EnvParams, EnvState, XV15FunctionalEnv
+from xv15gym.envs.envelope import corridor_band
+from xv15gym.envs.make import make_env
+from xv15gym.model import rng
+from xv15gym.model import units as U
+from xv15gym.model.frames import dcm_ned_from_body, euler_from_quat
+from xv15gym.model.pytree import replace
+from xv15gym.model.signals import SENSORS
+from xv15gym.model.vec import assemble, mat_vec
+
+# The display's readout (display.Readout fields, in order) from an episode state.
+READOUT_FIELDS = (
+    "phi_deg",
+    "theta_deg",
+    "psi_deg",
+    "cas_kt",
+    "altitude_ft",
+    "vertical_speed_fpm",
+    "rotor_rpm",
+    "nacelle_deg",
+    "nacelle_target_deg",
+    "flap_deg",
+    "gear",
+    "scas_on",
+    "corridor_low_kt",
+    "corridor_high_kt",
+    "time_s",
+)
+
+
+def readout(state: EnvState, params: EnvParams) -> jax.Array:
+    """The flight display's values (:data:`READOUT_FIELDS`) of an episode state."""
+    x = state.sim
+    e = jnp.degrees(euler_from_quat(x.quat))
+    v = mat_vec(dcm_ned_from_body(x.quat), x.vel_body)
+    lo, hi = corridor_band(params.limits, x.nacelle)
+    alt = params.aircraft.origin_alt - x.pos_ned[2]
+    return jnp.stack(
+        [
+            e[0],
+            e[1],
+            jnp.mod(e[2], 360.0),
+            x.sensors[SENSORS.index["cas"]] / U.KT,
+            alt / U.FT,
+            -v[2] / U.FPM,
+            x.rotor_speed / U.RPM,
+            jnp.degrees(x.nacelle),
+            jnp.degrees(x.fcc.nacelle_target),
+            jnp.degrees(x.flap),
+            x.gear,
+            x.fcc.scas_prev,
+            lo / U.KT,
+            hi / U.KT,
+            x.time,
+        ]
+    ).astype(jnp.float32)
+
+
+def pack(obs, reward, info: dict, time, metric_names) -> jax.Array:
+    """One float32 vector (one transfer to the host) of a step's results:
+    [obs..., reward, terminated, truncated, reason, metrics (``metric_names``)..., time]."""
+    f = jnp.float32
+    cols = [reward, info["terminated"], info["truncated"], info["reason"]]
+    cols += [info[m] for m in metric_names] + [time]
+    return assemble([obs.astype(f), *(v.astype(f) for v in cols)])
+
+
+def readout_of(values) -> Readout:
+    """A ``display.Readout`` of the values of :func:`readout`."""
+    v = np.asarray(values, dtype=np.float64)
+    d = dict(zip(READOUT_FIELDS, v.tolist(), strict=True))
+    corridor = (d.pop("corridor_low_kt"), d.pop("corridor_high_kt"))
+    return Readout(**{**d, "scas_on": d["scas_on"] > 0.5, "corridor_kt": corridor})
+
+
+class Programs:
+    """The jitted programs of one task and configuration structure, shared by every env of
+    that structure in the process.
+
+    The aircraft is a constant of the programs; the rest of the ``EnvParams`` (the
+    configuration: starts, SCAS, wind, limits, task parameters) comes in as one flat vector,
+    so envs that differ only in their keywords' values run the same compiled programs.
+    ``reset(key, start, cfg) -> (flat, key, obs)``; ``step(flat, key, action, cfg) -> (flat,
+    key, out)`` with ``out`` = [obs..., reward, terminated, truncated, reason, metrics...,
+    time] as one float32 vector (one transfer to the host per step).
+    """
+
+    def __init__(self, core: XV15FunctionalEnv, unravel_cfg):
+        params = core.default_params
+        aircraft = params.aircraft
+        self.core = core
+
+        def full(cfg):
+            return replace(unravel_cfg(cfg), aircraft=aircraft)
+
+        self.params_of = full
+        _, st0 = jax.eval_shape(core.reset_env, jax.random.PRNGKey(0), params)
+        zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), st0)
+        _, self.unravel = ravel_pytree(zeros)
+        _, _, _, _, info = jax.eval_shape(
+            core.step_env, jax.random.PRNGKey(0), st0, jnp.zeros(core.num_actions), params
+        )
+        skip = ("terminated", "truncated", "reason", "discount")
+        self.metric_names = sorted(k for k in info if k not in skip)
+
+        def reset(key, start, cfg):
+            key, k = rng.split(key)
+            obs, st = core.reset_env(k, full(cfg), start)
+            return ravel_pytree(st)[0], key, obs
+
+        def step(flat, key, action, cfg):
+            key, k = rng.split(key)
+            obs, st, reward, _, info = core.step_env(k, self.unravel(flat), action, full(cfg))
+            return ravel_pytree(st)[0], key, pack(obs, reward, info, st.sim.time, self.metric_names)
+
+        self.batched: dict = {}  # the vector env's programs (vector._batched)
+        self.reset = jax.jit(reset)
+        self.step = jax.jit(step)
+        self.readout = jax.jit(lambda flat, cfg: readout(self.unravel(flat), full(cfg)))
+
+
+_PROGRAMS: dict = {}
+
+
+class Compiled:
+    """One env configuration: its core, params, configuration vector and shared programs."""
+
+    def __init__(self, core: XV15FunctionalEnv):
+        self.core = core
+        self.params = core.default_params
+        cfg_tree = replace(self.params, aircraft=None)
+        self.cfg, unravel_cfg = ravel_pytree(cfg_tree)
+        shapes = tuple((a.shape, a.dtype) for a in jax.tree_util.tree_leaves(cfg_tree))
+        key = (core.task.env_id, jax.tree_util.tree_structure(cfg_tree), shapes)
+        if key not in _PROGRAMS:
+            _PROGRAMS[key] = Programs(core, unravel_cfg)
+        self.programs = _PROGRAMS[key]
+        self.metric_names = self.programs.metric_names
+        self.unravel = self.programs.unravel
+
+    def reset(self, key, start):
+        return self.programs.reset(key, start, self.cfg)
+
+    def step(self, flat, key, action):
+        return self.programs.step(flat, key, action, self.cfg)
+
+    def readout(self, flat):
+        return self.programs.readout(flat, self.cfg)
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(env_id: str, kwargs_json: str) -> Compiled:
+    return Compiled(make_env(env_id, **json.loads(kwargs_json)))
+
+
+def compiled(env_id: str, kwargs: dict) -> Compiled:
+    """The :class:`Compiled` of an env id and its keywords (made once per process)."""
+    try:
+        key = json.dumps(kwargs, sort_keys=True)
+    except TypeError:  # a value JSON cannot hold: made anew (its programs are still shared)
+        return Compiled(make_env(env_id, **kwargs))
+    return _compiled(env_id, key)
+
+
+def check_action(action: Any, shape: tuple[int, ...], what: str = "action") -> np.ndarray:
+    """The action as float32, or a ValueError saying what is wrong with it (not numeric, wrong
+    shape, not finite). Values outside the action space are left for the core to clip."""
+    try:
+        a = np.asarray(action, dtype=np.float32)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be numeric with shape {shape}, got {action!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"{what} must have shape {shape}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be finite, got {a.tolist()}")
+    return a
+
+
+class XV15Env(gym.Env):
+    """An XV-15 task as a Gymnasium env (the manuals: ``xv15gym.envs.manuals``, the README).
+
+    Args:
+        env_id: ``XV15-Helo-v0``, ``XV15-Conversion-v0`` or ``XV15-Airplane-v0``.
+        render_mode: None, ``"rgb_array"`` or ``"human"``.
+        **kwargs: the task's keywords (``xv15gym.envs.make``), each checked.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(self, env_id: str = "XV15-Helo-v0", render_mode: str | None = None, **kwargs):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        self._c = compiled(env_id, kwargs)
+        core = self._c.core
+        self.env_id = env_id
+        self.task = core.task
+        self.params = core.default_params
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.params.dt)}
+        self.action_space = core.action_space().to_gymnasium()
+        self.observation_space = core.observation_space().to_gymnasium()
+        self._n_obs = self.observation_space.shape[0]
+        self._start_names = _start_names(env_id, kwargs)
+        self._flat = None
+        self._key = None
+        self._display = None
+        self._window = None
+
+    @property
+    def start_names(self) -> list[str]:
+        """The trim library entries this env's episodes start from (``options={"start": ...}``)."""
+        return list(self._start_names)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None or self._key is None:
+            seed_ = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+            self._key = jax.random.PRNGKey(seed_)
+        start = -1
+        if options:
+            bad = sorted(set(options) - {"start"})
+            if bad:
+                raise ValueError(f"unknown reset option(s) {bad}; known: ['start']")
+            name = options.get("start")
+            if name is not None:
+                if name not in self._start_names:
+                    raise ValueError(f"start {name!r} is not one of {self._start_names}")
+                start = self._start_names.index(name)
+        self._flat, self._key, obs = self._c.reset(self._key, jnp.asarray(start, jnp.int32))
+        self._last = None
+        info = {"reason": "none", "time_s": 0.0}
+        if self.render_mode == "human":
+            self.render()
+        return np.array(obs, dtype=np.float32), info
+
+    def step(self, action):
+        if self._flat is None:
+            raise RuntimeError("call reset() before step()")
+        a = check_action(action, self.action_space.shape)
+        self._flat, self._key, out = self._c.step(self._flat, self._key, a)
+        out = np.array(out)  # writable (a view of a JAX array is read-only)
+        n = self._n_obs
+        obs = out[:n]
+        reward, term, trunc, reason = out[n : n + 4]
+        metrics = out[n + 4 : -1]
+        info = {"reason": REASONS[int(reason)], "time_s": float(out[-1])}
+        info.update({k: float(v) for k, v in zip(self._c.metric_names, metrics, strict=True)})
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), bool(term), bool(trunc), info
+
+    def readout(self):
+        """The flight display's values of the current state (``display.Readout``)."""
+        if self._flat is None:
+            raise RuntimeError("call reset() before reading the display")
+        return readout_of(self._c.readout(self._flat))
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None (set it in gym.make)")
+            return None
+        r = self.readout()
+        if self.render_mode == "rgb_array":
+            if self._display is None:
+                from xv15gym.display import FlightDisplay
+
+                self._display = FlightDisplay()
+            return self._display.rgb(r)
+        if self._window is None:
+            from xv15gym.display import Window
+
+            self._window = Window(title=self.env_id)
+        self._window.show(r, self.metadata["render_fps"])
+        return None
+
+    def close(self):
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+
+def _start_names(env_id: str, kwargs: dict) -> list[str]:
+    from xv15gym.envs.make import _starts, check_kwargs
+
+    return [e.name for e in _starts(env_id, check_kwargs(env_id, kwargs))]
