@@ -1,4 +1,4 @@
-"""``xv15`` command line: trim, linearize, design, bench, sim, demo.
+"""``xv15`` command line: trim, linearize, design, bench, sim, demo, train, evaluate.
 
 Units at this edge are the XV-15 literature's (kt, ft, lb, deg, in); the model is SI inside.
 """
@@ -328,6 +328,160 @@ def cmd_demo(args) -> int:
     return 0 if ok else 2
 
 
+def _env_kwargs(args) -> dict:
+    """The env keywords of ``--env-kwargs`` (a JSON object) with ``--turbulence`` and
+    ``--action-repeat`` over it."""
+    kw = {}
+    if args.env_kwargs:
+        try:
+            kw = json.loads(args.env_kwargs)
+        except json.JSONDecodeError as exc:
+            raise SystemExit(f"xv15: --env-kwargs is not a JSON object: {exc}") from None
+        if not isinstance(kw, dict):
+            raise SystemExit("xv15: --env-kwargs must be a JSON object, e.g. '{\"wind_kt\": 10}'")
+    for name in ("turbulence", "action_repeat"):
+        v = getattr(args, name, None)
+        if v is not None:
+            kw[name] = v
+    return kw
+
+
+def cmd_train(args) -> int:
+    out = Path(args.out)
+    kw = _env_kwargs(args)
+    from xv15gym.envs.make import make_params
+
+    try:
+        make_params(args.env, **kw)  # bad keywords end here, before any compile
+    except (TypeError, ValueError) as exc:
+        print(f"xv15 train: {exc}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    if args.trainer == "jax":
+        from xv15gym.rl.train_jax import train_ppo
+
+        bar = _bar(args.timesteps, "PPO (rejax)", not args.quiet)
+
+        def progress(steps, ret, length):
+            if bar is not None:
+                bar.n = min(steps, bar.total)
+                bar.set_postfix(mean_return=f"{ret:.1f}")
+                bar.refresh()
+
+        policy, hist = train_ppo(
+            args.env,
+            kw,
+            total_timesteps=args.timesteps,
+            num_envs=args.num_envs or 256,
+            seed=args.seed,
+            eval_every=max(1, args.timesteps // 20),
+            progress=progress,
+        )
+        if bar is not None:
+            bar.close()
+    else:
+        _need("stable_baselines3", "rl")
+        from xv15gym.rl.train_sb3 import train_ppo
+
+        policy, hist = train_ppo(
+            args.env,
+            kw,
+            total_timesteps=args.timesteps,
+            num_envs=args.num_envs or 64,
+            out=out,
+            seed=args.seed,
+            progress=not args.quiet,
+        )
+    command = " ".join(["xv15", *sys.argv[1:]]) if sys.argv[1:2] == ["train"] else "xv15 train"
+    policy = type(policy)(**{**policy.__dict__, "meta": {**policy.meta, "command": command}})
+    files = [str(f) for f in policy.save(out / "policy")]
+    (out / "history.json").write_text(json.dumps(hist, indent=1) + "\n")
+    files.append(str(out / "history.json"))
+    try:
+        from xv15gym.rl.evaluate import learning_curve
+
+        files.append(
+            str(learning_curve(hist, out / "learning_curve.png", f"{args.env} ({args.trainer})"))
+        )
+    except ImportError:
+        pass
+    rec = {
+        "trainer": args.trainer,
+        "env_id": args.env,
+        "env_kwargs": kw,
+        "env_steps": policy.meta["total_timesteps"],
+        "wall_s": policy.meta["wall_s"],
+        "env_steps_per_s": round(hist["env_steps_per_s"]),
+        "final_mean_return": hist["mean_return"][-1] if hist["mean_return"] else None,
+        "files": files,
+    }
+    print(json.dumps(rec, indent=1))
+    return 0
+
+
+def _bar(total: int, desc: str, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return None
+    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, file=sys.stderr)
+
+
+def cmd_evaluate(args) -> int:
+    from xv15gym.model.params import DataError
+    from xv15gym.rl.evaluate import compare, figure, markdown_table
+    from xv15gym.rl.policy import SHIPPED, MLPPolicy
+
+    try:
+        policy = MLPPolicy.load(SHIPPED if args.policy == "shipped" else args.policy)
+    except DataError as exc:
+        print(f"xv15 evaluate: {exc}", file=sys.stderr)
+        return 2
+    if args.episodes < 1:
+        print("xv15 evaluate: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    kw = _env_kwargs(args)
+    try:
+        summaries, flown, params = compare(policy, args.episodes, args.seed, kw)
+    except (TypeError, ValueError) as exc:
+        print(f"xv15 evaluate: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = markdown_table(summaries)
+    rec = {
+        "policy": str(SHIPPED if args.policy == "shipped" else args.policy),
+        "env_id": policy.env_id,
+        "env_kwargs": {**policy.env_kwargs, **kw},
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "results": summaries,
+    }
+    (out / "evaluation.json").write_text(json.dumps(rec, indent=1) + "\n")
+    (out / "evaluation.md").write_text(table + "\n")
+    files = [str(out / "evaluation.json"), str(out / "evaluation.md")]
+    metric = (
+        "position_error_m"
+        if "position_error_m" in next(iter(flown.values())).metric_means
+        else None
+    )
+    if metric is None:
+        metric = sorted(next(iter(flown.values())).metric_means)[0]
+    try:
+        files.append(str(figure(flown, params, out / "evaluation.png", metric)))
+    except ImportError:
+        pass
+    rec["files"] = files
+    if args.json:
+        print(json.dumps(rec, indent=1))
+    else:
+        print(table)
+        print("files: " + ", ".join(files))
+    return 0
+
+
 def _compilation_cache(cmd: str) -> None:
     """Persistent XLA compilation cache for the command line tools (the library leaves JAX's
     configuration to its user): the trim's JAX Jacobians and the jitted step compile once per
@@ -422,6 +576,44 @@ def main(argv: list[str] | None = None) -> int:
     )
     dm.add_argument("--sas-only", action="store_true", help="fly the main flight SCAS off")
     dm.set_defaults(func=cmd_demo)
+    tr = sub.add_parser(
+        "train", help="train PPO on an environment (rejax, JAX-native; or stable-baselines3)"
+    )
+    tr.add_argument("--env", default="XV15-Helo-v0", help="environment id (default %(default)s)")
+    tr.add_argument(
+        "--trainer",
+        choices=["jax", "sb3"],
+        default="jax",
+        help="jax: rejax PPO, the whole loop jitted; sb3: stable-baselines3 PPO on the batched "
+        "adapter (default %(default)s)",
+    )
+    tr.add_argument(
+        "--timesteps", type=int, default=10_000_000, help="env steps (default %(default)s)"
+    )
+    tr.add_argument(
+        "--num-envs", type=int, default=None, help="aircraft in parallel (jax 256, sb3 64)"
+    )
+    tr.add_argument("--seed", type=int, default=0, help="training seed (default %(default)s)")
+    tr.add_argument("--turbulence", default=None, help="env turbulence: none/light/moderate/severe")
+    tr.add_argument("--action-repeat", type=int, default=None, help="model steps per env step")
+    tr.add_argument("--env-kwargs", default=None, help="further env keywords as a JSON object")
+    tr.add_argument("--out", default="out/train", help="folder for the policy, logs, curve")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(func=cmd_train)
+    ev = sub.add_parser(
+        "evaluate", help="seeded episodes of a policy against zero, random and classical pilots"
+    )
+    ev.add_argument(
+        "--policy", default="shipped", help="policy path (<name>.npz/.json) or 'shipped'"
+    )
+    ev.add_argument("--episodes", type=int, default=100, help="episodes (default %(default)s)")
+    ev.add_argument("--seed", type=int, default=0, help="evaluation seed (default %(default)s)")
+    ev.add_argument("--turbulence", default=None, help="override the policy's env turbulence")
+    ev.add_argument("--action-repeat", type=int, default=None, help=argparse.SUPPRESS)
+    ev.add_argument("--env-kwargs", default=None, help="env keywords over the policy's (JSON)")
+    ev.add_argument("--out", default="out/evaluate", help="folder for the table and figure")
+    ev.add_argument("--json", action="store_true", help="print the results as JSON")
+    ev.set_defaults(func=cmd_evaluate)
     args = ap.parse_args(argv)
     _compilation_cache(args.cmd)
     return int(args.func(args) or 0)

@@ -339,3 +339,13 @@ def test_the_corridor_band_interpolates_the_envelope_file():
         want_hi = np.interp(deg, cor["nacelle_deg"], cor["cas_max_kt"])
         assert float(lo) / U.KT == pytest.approx(want_lo, abs=1e-3)
         assert float(hi) / U.KT == pytest.approx(want_hi, abs=1e-3)
+
+
+def test_the_committed_environment_manuals_are_current():
+    """On failure: python -m xv15gym.envs.manuals > docs/environments.md"""
+    from pathlib import Path
+
+    from xv15gym.envs.manuals import all_manuals
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "environments.md"
+    assert doc.read_text(encoding="utf-8") == all_manuals()

@@ -199,7 +199,11 @@ class HoverParams:
 
 
 class HoverTask(Task):
-    """Hold a hover over a point at a heading (see ``xv15gym.envs.XV15_HELO_MANUAL``)."""
+    """XV15-Helo-v0: hold a hover over a point at a heading.
+
+    Its manual (spaces, rewards, starting state, episode end, arguments, versions):
+    ``xv15gym.envs.manuals.manual("XV15-Helo-v0")``, docs/environments.md.
+    """
 
     env_id = "XV15-Helo-v0"
     episode_s = 60.0
@@ -323,7 +327,11 @@ class ConversionParams:
 
 
 class ConversionTask(Task):
-    """Convert from helicopter-mode flight to airplane mode holding altitude and heading."""
+    """XV15-Conversion-v0: helicopter-mode flight to airplane mode, altitude and heading held.
+
+    Its manual (spaces, rewards, starting state, episode end, arguments, versions):
+    ``xv15gym.envs.manuals.manual("XV15-Conversion-v0")``, docs/environments.md.
+    """
 
     env_id = "XV15-Conversion-v0"
     episode_s = 120.0
@@ -484,7 +492,11 @@ class AirplaneParams:
 
 
 class AirplaneTask(Task):
-    """Fly to and hold an altitude, a heading and an airspeed in airplane mode."""
+    """XV15-Airplane-v0: fly to and hold an altitude, a heading and an airspeed in airplane mode.
+
+    Its manual (spaces, rewards, starting state, episode end, arguments, versions):
+    ``xv15gym.envs.manuals.manual("XV15-Airplane-v0")``, docs/environments.md.
+    """
 
     env_id = "XV15-Airplane-v0"
     episode_s = 120.0

@@ -1,0 +1,235 @@
+"""The environments' manuals, in Gymnasium's style: Description, Action Space, Observation
+Space, Rewards, Starting State, Episode End, Arguments, Version History.
+
+The space tables come from the tasks' layouts (one definition of every signal); the prose is
+here, with the numbers of the tasks' default parameters and of the envelope file filled in.
+:func:`manual` gives one as Markdown; ``python -m xv15gym.envs.manuals > docs/environments.md``
+writes them all (a test checks that the committed file is current).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+
+from xv15gym.envs.make import (
+    COMMON_KWARGS,
+    DEFAULT_HEIGHT_AGL_FT,
+    TASK_KWARGS,
+    _envelope,
+    _perturbation,
+    _task_params,
+)
+from xv15gym.envs.tasks import TASKS
+from xv15gym.model import units as U
+
+_ACTION_NOTE = (
+    "Each component moves a control from its trimmed position at the episode's start by the "
+    "task's authority times the action, in the control's normalised travel (sticks and pedals "
+    "-1..1, thrust lever 0..1), clipped to its travel; actions outside [-1, 1] are clipped "
+    "there, non-finite ones are refused by the Gymnasium env (the functional core ends the "
+    "episode with reason `invalid action`). The FCC (SCAS on unless `scas=False`) turns stick "
+    "deflections into attitude commands, pedals into yaw-rate (hover) or sideslip (speed) "
+    "commands. A zero action holds the trim."
+)
+
+_COMMON_END = (
+    "Terminated (the aircraft's fate, `info['reason']`): `diverged` (the model left its guards), "
+    "`crash` (a rotor or the airframe touches the ground, or the CG is below it; "
+    "`xv15gym.model.contact`), `ground contact` (a wheel touches the ground in a task flown in "
+    "the air), `departure` (the task's limits below), `envelope` (bank beyond {bank_deg_max:g} "
+    "deg, pitch beyond {pitch_deg_max:g} deg, load factor outside {load_factor_min_g:g}.."
+    "{load_factor_max_g:g} g, rotor speed outside {rpm_min_pct:g}-{rpm_max_pct:g} % of the "
+    "governed speed, or calibrated airspeed outside the TM-81244 conversion corridor at the "
+    "current nacelle angle, `xv15gym/data/envelope.toml`), `invalid action`{success}. "
+    "Truncated: the time limit (`episode_s`) only."
+)
+
+_TEXT = {
+    "XV15-Helo-v0": {
+        "description": (
+            "Station keeping in hover: hold the XV-15 over a point at a heading, out of ground "
+            "effect, from a perturbed hover trim, in calm air or in wind and Dryden turbulence. "
+            "The aircraft is the NASA GTRS model (xv15gym.model) with its flight control "
+            "computer; the agent is the pilot."
+        ),
+        "rewards": (
+            "Per step, with d the distance to the point (m), V the ground speed (m/s), e_psi the "
+            "heading error (rad) and w the body-rate magnitude (rad/s): "
+            "r = 0.5 exp(-d / {position_scale:g}) + 0.2 exp(-V / {velocity_scale:g}) "
+            "+ 0.15 exp(-|e_psi| / {heading_scale:.3g}) + 0.15 exp(-w / {rate_scale:.3g}) "
+            "- {action_rate_weight:g} |a - a_prev|^2. At most 1 per step."
+        ),
+        "start": (
+            "A hover trim from the trim library (`weight_lb`, `altitude_ft` select the entries; "
+            "one is drawn per episode), the ground `height_agl_ft` below, the point at the "
+            "start, heading north; seeded Gaussian offsets (standard deviations x "
+            "`perturbation`): {perturbation}; a steady wind of uniform speed up to `wind_kt` "
+            "from a uniform direction; turbulence started in its stationary state."
+        ),
+        "departure": (
+            "{departure_distance:g} m from the point horizontally or vertically, or "
+            "{departure_heading_deg:g} deg off heading"
+        ),
+        "success": "",
+    },
+    "XV15-Conversion-v0": {
+        "description": (
+            "Conversion: from helicopter-mode level flight (nacelle 90 deg, 60-90 KCAS) to "
+            "airplane mode (nacelle 0) inside the conversion corridor, holding altitude and "
+            "heading. The nacelle switch moves the nacelles between the FCC's detents "
+            "(90/60/0 deg); flaps follow the corridor's schedule (40 deg above 45 deg of nacelle, "
+            "20 deg above 15 deg, 0 below); gear up."
+        ),
+        "rewards": (
+            "Per step: 0.4 exp(-|e_h| / {altitude_scale:g} m) + 0.2 exp(-|e_psi| / "
+            "{heading_scale:.3g}) + 0.4 (1 - nacelle / 90 deg), plus {progress_weight:g} x (the "
+            "nacelle travel this step / 90 deg), less {action_rate_weight:g} |a - a_prev|^2; "
+            "{success_bonus:g} more on success."
+        ),
+        "start": (
+            "A level corridor trim at nacelle 90 deg from the trim library (`start_kt` selects "
+            "the speeds, one drawn per episode) at 1,500 ft, the ground `height_agl_ft` below; "
+            "targets: the start's altitude, heading north; seeded Gaussian offsets (standard "
+            "deviations x `perturbation`): {perturbation}."
+        ),
+        "departure": (
+            "{departure_altitude:g} m off altitude or {departure_heading_deg:g} deg off heading"
+        ),
+        "success": (
+            ", `success` (nacelle within 1 deg of 0, at least {success_cas_kt:g} KCAS and "
+            "within {success_altitude:g} m of the altitude, held for {success_hold:g} s)"
+        ),
+    },
+    "XV15-Airplane-v0": {
+        "description": (
+            "Airplane-mode tracking: fly to and hold an altitude, a heading and a calibrated "
+            "airspeed drawn per episode, nacelle 0, flaps and gear up."
+        ),
+        "rewards": (
+            "Per step: 0.35 exp(-|e_h| / {altitude_scale:g} m) + 0.35 exp(-|e_psi| / "
+            "{heading_scale:.3g}) + 0.3 exp(-|e_V| / {cas_scale_kt:g} kt) - {action_rate_weight:g} "
+            "|a - a_prev|^2."
+        ),
+        "start": (
+            "An airplane-mode cruise trim (160-220 KCAS at 1,500, 5,000 or 10,000 ft; "
+            "`altitude_ft` and `start_kt` select) from the trim library, the ground "
+            "`height_agl_ft` below; targets: the start's altitude +- up to {altitude_change:g} m, "
+            "heading +- up to {heading_change_deg:g} deg, {cas_low_kt:g}-{cas_high_kt:g} KCAS "
+            "(uniform); seeded Gaussian offsets (x `perturbation`): {perturbation}."
+        ),
+        "departure": "300 m off altitude",
+        "success": "",
+    },
+}
+
+_ARGS = {
+    "scas": "SCAS engaged (True) or the SAS only (False)",
+    "wind_kt": (
+        "largest steady wind speed, kt (each episode: uniform speed up to it, uniform direction)"
+    ),
+    "turbulence": (
+        "Dryden turbulence: 'none', 'light', 'moderate', 'severe' (MIL-F-8785C W20, "
+        "xv15gym/data/turbulence.toml) or W20 in kt"
+    ),
+    "episode_s": "time limit, s",
+    "action_repeat": "model steps (0.02 s each, the FCC running in each) per env step",
+    "perturbation": "factor on the start's perturbation",
+    "mass_offset_lb": (
+        "weight added to the start's, lb (domain randomisation: vmap over EnvParams.mass_offset)"
+    ),
+    "cg_offset_in": "CG offset (x forward, y right, z down), in",
+    "height_agl_ft": "height of the start above the ground, ft",
+    "weight_lb": "hover trims' gross weights to start from, lb (one or a list)",
+    "altitude_ft": "start altitudes, ft (one or a list; XV15-Airplane-v0: all by default)",
+    "start_kt": (
+        "start speeds, KCAS: a (low, high) range at nacelle 90 for XV15-Conversion-v0; one or "
+        "a list for XV15-Airplane-v0 (all by default)"
+    ),
+}
+
+
+def _values(task) -> dict:
+    """The task's default parameters (``make``) by name, SI, with a few in cockpit units."""
+    tp = _task_params(task)
+    v = {
+        f.name: float(np.asarray(getattr(tp, f.name)).reshape(-1)[0])
+        for f in dataclasses.fields(tp)
+        if f.name not in ("authority", "flap_schedule", "cas_range")
+    }
+    for k in ("departure_heading", "heading_change"):
+        if k in v:
+            v[f"{k}_deg"] = math.degrees(v[k])
+    if "success_cas" in v:
+        v["success_cas_kt"] = v["success_cas"] / U.KT
+        v["success_altitude"] = 2.0 * v["altitude_scale"]
+    if "cas_scale" in v:
+        v["cas_scale_kt"] = v["cas_scale"] / U.KT
+        lo, hi = np.asarray(tp.cas_range) / U.KT
+        v["cas_low_kt"], v["cas_high_kt"] = round(float(lo), 6), round(float(hi), 6)
+    pt = _perturbation(task, 1.0)
+    f3 = lambda a, k=1.0: ", ".join(f"{x * k:.3g}" for x in np.asarray(a))  # noqa: E731
+    v["perturbation"] = (
+        f"position {f3(pt.position)} m, velocity {f3(pt.velocity)} m/s, attitude "
+        f"{f3(pt.attitude, 180 / math.pi)} deg, rates {f3(pt.rates, 180 / math.pi)} deg/s"
+    )
+    v["success_bonus"] = task.success_bonus
+    return v
+
+
+def manual(env_id: str) -> str:
+    """The manual of ``env_id`` as Markdown."""
+    task = TASKS[env_id]
+    vals = _values(task)
+    t = {k: v.format(**vals) for k, v in _TEXT[env_id].items()}
+    kwargs = {**COMMON_KWARGS, **TASK_KWARGS[env_id]}
+    rows = ["| keyword | default | meaning |", "|---|---|---|"]
+    for k, v in kwargs.items():
+        if k == "episode_s" and v is None:
+            v = task.episode_s
+        if k == "height_agl_ft" and v is None:
+            v = DEFAULT_HEIGHT_AGL_FT[env_id]
+        rows.append(f"| `{k}` | `{v!r}` | {_ARGS[k]} |")
+    lim = _envelope()["limits"]
+    end = _COMMON_END.format(
+        success=t["success"],
+        rpm_min_pct=100 * lim["rotor_rpm_min_fraction"],
+        rpm_max_pct=100 * lim["rotor_rpm_max_fraction"],
+        **lim,
+    )
+    return "\n\n".join(
+        [
+            f"## {env_id}",
+            "### Description\n\n" + t["description"],
+            "### Action Space\n\n"
+            + f"`Box(-1, 1, ({task.action_layout.size},), float32)`. {_ACTION_NOTE}\n\n"
+            + task.action_layout.table(),
+            "### Observation Space\n\n"
+            + f"`Box(({task.observation_layout.size},), float32)`: each signal divided by its "
+            "scale (units SI), clipped to the bounds given.\n\n" + task.observation_layout.table(),
+            "### Rewards\n\n" + t["rewards"],
+            "### Starting State\n\n" + t["start"],
+            "### Episode End\n\n" + end + f" Departure here: {t['departure']}.",
+            "### Arguments\n\n"
+            + f'`gym.make("{env_id}", **kwargs)`, `gym.make_vec("{env_id}", num_envs=N, '
+            "**kwargs)`; an unknown keyword or a bad value is refused naming it.\n\n"
+            + "\n".join(rows),
+            "### Version History\n\n- v0: the first version (xv15gym 0.1).",
+        ]
+    )
+
+
+def all_manuals() -> str:
+    head = (
+        "# The XV-15 environments\n\n"
+        "Generated by `python -m xv15gym.envs.manuals` from the tasks' layouts "
+        "(xv15gym/envs/tasks.py) and their prose (xv15gym/envs/manuals.py).\n"
+    )
+    return head + "\n\n".join(manual(e) for e in TASKS) + "\n"
+
+
+if __name__ == "__main__":
+    sys.stdout.write(all_manuals())
