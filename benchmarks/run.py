@@ -1,5 +1,6 @@
-"""Benchmarks of the XV-15 model: single-instance cost, batched throughput, compile and trim time,
-with JSBSim's c172x flown in the same run as a yardstick.
+"""Benchmarks of the XV-15 model and its environments: single-instance cost, batched throughput,
+compile and trim time, the Gymnasium env and vector env, JAX-native PPO, with JSBSim's c172x
+flown in the same run as a yardstick.
 
 Run ``python -m benchmarks.run [--quick]`` or ``xv15 bench --json [--quick]``. Figures are printed,
 never asserted (timings are not tests).
@@ -163,6 +164,9 @@ def single_one_core(quick: bool = False) -> dict:
         else f"one core (CPU {cpu}, xv15gym.runtime.one_core_runtime)"
     }
     res["single_step_us"] = 1e6 * _flat_wall(p, x32, c32, env, key, cfg, n) / n
+    from benchmarks.envs import single_env
+
+    res.update(single_env(400 if quick else 2000))
     if quick:  # a compile less (7 s on one core): the pytree path is timed in full runs only
         res["single_step_pytree_us"] = None
         return res
@@ -226,6 +230,9 @@ def run_benchmarks(quick: bool = False) -> dict:
     res["single_step_us"] = one.get("single_step_us", shared_us)
     res["single_realtime_factor"] = cfg.dt / (1e-6 * res["single_step_us"])
     res["single_step_pytree_us"] = one.get("single_step_pytree_us")
+    # The Gymnasium env, from the one-core process (gym.make(...).step with numpy actions).
+    for k in ("env_first_reset_s", "env_first_step_compile_s", "env_single_steps_per_s"):
+        res[k] = one.get(k)
     res["single_step_us_default_runtime"] = shared_us
     res["single_realtime_factor_default_runtime"] = n * cfg.dt / wall
     res["physics_substeps_per_step"] = cfg.substeps
@@ -253,6 +260,10 @@ def run_benchmarks(quick: bool = False) -> dict:
         res["batched_steps_per_s_real_blades"] = {
             "4096": _batched_rate(p, x32, c32, env, key, REAL_BLADES, 4096, quick)
         }
+    from benchmarks.envs import jax_ppo, vector_env
+
+    res["env_vector_steps_per_s"] = vector_env([256] if quick else [1, 64, 1024, 4096], quick)
+    res["env_jax_ppo"] = jax_ppo(quick)
     try:
         from benchmarks.jsbsim_yardstick import jsbsim_realtime_factor
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from control_design.trim import TrimCondition, Trimmer, summary
+from control_design.trim import TrimCondition, Trimmer, _in_x64, summary
 from xv15gym.model import units as U
 
 # (nacelle deg, flap deg, airspeeds kt): TM-81244 Fig. 14 corridor (V min, V max) per nacelle.
@@ -44,6 +44,7 @@ COLUMNS = [
 ]
 
 
+@_in_x64
 def run_corridor(trimmer: Trimmer, out: Path, progress: bool = True) -> dict:
     """Trim every corridor point (warm-started along each nacelle line); write table and figure."""
     out.mkdir(parents=True, exist_ok=True)

@@ -323,6 +323,7 @@ def _plausible(z: np.ndarray) -> bool:
     )
 
 
+@_in_x64
 def summary(params: Params, r: TrimResult) -> dict[str, Any]:
     """The trim as the JSON record of ``xv15 trim --json`` (units in the key names)."""
     x, c, o = r.state, r.controls, r.outputs
