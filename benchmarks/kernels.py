@@ -1,12 +1,13 @@
 """Kernel launches of a compiled XLA:CPU program, counted from its optimised HLO text.
 
-Why this figure: one aircraft's step is about a thousand kernel launches and little arithmetic
-per launch, so the single-instance cost follows the launches more than the arithmetic.
-Wall-clock timings on a shared two-core machine wander by 30 % from one minute to the next; the
-launch count of a compiled step is exact, so what a change removed shows as such. It is a
-count, not a timing: launches differ in cost (a hundred scalar integer kernels of the random
-number generator cost a few microseconds, a kernel that hands work to a second thread far
-more), so interleaved timings tell what a change saved; and it says nothing of batched runs.
+Why this figure: one aircraft's step is many kernel launches and little arithmetic per launch,
+so the single-instance cost follows the launches more than the arithmetic. Wall-clock timings on
+a shared machine wander from one minute to the next; the launch count of a compiled step is
+exact, so what a change removed shows as such. It is a count, not a timing: launches differ in
+cost (a scalar integer kernel of the random number generator is cheap, a kernel that hands work
+to a second thread is not), so timings of the variants side by side tell what a change saved;
+and it says nothing of batched runs. ``xv15 bench --json`` reports it as
+``xla_launches_per_step``.
 
 What counts as a launch: every instruction of a sequential computation except those that only
 name or regroup buffers (parameters, constants, tuples, their elements, bitcasts). A ``while``

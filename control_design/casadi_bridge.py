@@ -17,8 +17,8 @@ Assumptions and limits:
 - Only first derivatives are exact. CasADi cannot differentiate the derivative Callbacks again, so
   IPOPT's exact Hessian is unavailable and the IPOPT path uses a limited-memory (L-BFGS) Hessian.
 - Jacobians are dense; the models here are small (tens of unknowns).
-- Each call crosses the Python boundary (tens of us), so this is for trims and occasional
-  constrained solves, not for inner loops; batched trims over a grid are faster in pure JAX.
+- Each call crosses the Python boundary, so this is for trims and occasional constrained
+  solves, not for inner loops; batched trims over a grid are faster in pure JAX.
 """
 
 from __future__ import annotations
@@ -88,9 +88,9 @@ def _require_x64() -> None:
 def _to_matrix(value: casadi.DM, rows: int, cols: int) -> np.ndarray:
     """Dense float64 array of shape (rows, cols) from a CasADi DM.
 
-    ``np.asarray`` of a DM can come back 1-D (casadi 3.8) and ``DM.full()`` costs about 10 us,
-    a large share of a callback round trip. ``DM.elements()`` lists every entry, structural zeros
-    included, in column-major order in about 3 us, so reshape that explicitly.
+    ``np.asarray`` of a DM can come back 1-D (casadi 3.8) and ``DM.full()`` is a large share of
+    a callback round trip. ``DM.elements()`` lists every entry, structural zeros included, in
+    column-major order at a fraction of that cost, so reshape that explicitly.
     """
     return np.reshape(np.array(value.elements(), dtype=np.float64), (cols, rows)).T
 

@@ -1,16 +1,16 @@
 """Trim of the XV-15 model: CasADi root-finding on the JAX model, rotor averaged over a revolution.
 
-Formulation (control_design.md sec. 2.1): prescribed true airspeed, flight-path angle gamma,
-turn rate, nacelle angle, flap, altitude, weight and gear; heading north, so the NED velocity is
-fixed and sideslip follows from the attitude. Unknowns: the four pilot controls (longitudinal and
-lateral stick, pedal, thrust lever), pitch and roll attitude, the governor integrator, both
-engines' power, and the rotor flap and inflow states. Equations: zero body accelerations
-(u', v', w', p', q', r'), zero rotor-speed, engine-power, flap and inflow rates, with the rotor
-speed at the governor reference and the actuators at their commands. The mechanical mixing of
-the XV-15 (Tables 8a) ties rotor and surface controls to the four cockpit controls, so the
-system is square: the redundancy of a tilt-rotor's effectors in conversion is resolved by the
-mixer, as in the aircraft. The blade-element rotor is averaged over one revolution with
-``N_AVERAGE`` virtual blades so that the trim is a steady equilibrium.
+Formulation (docs/control_design.md, "Trim formulation"): prescribed true airspeed, flight-path
+angle gamma, turn rate, nacelle angle, flap, altitude, weight and gear; heading north, so the NED
+velocity is fixed and sideslip follows from the attitude. Unknowns: the four pilot controls
+(longitudinal and lateral stick, pedal, thrust lever), pitch and roll attitude, the governor
+integrator, both engines' power, and the rotor flap and inflow states. Equations: zero body
+accelerations (u', v', w', p', q', r'), zero rotor-speed, engine-power, flap and inflow rates, with
+the rotor speed at the governor reference and the actuators at their commands. The mechanical mixing
+of the XV-15 (Tables 8a) ties rotor and surface controls to the four cockpit controls, so the system
+is square: the redundancy of a tilt-rotor's effectors in conversion is resolved by the mixer, as in
+the aircraft. The blade-element rotor is averaged over one revolution with ``N_AVERAGE`` virtual
+blades so that the trim is a steady equilibrium.
 
 CasADi's rootfinder calls the JAX residual through a ``casadi.Callback`` with JAX-computed
 Jacobians (control_design/casadi_bridge.py): one model, no second copy.

@@ -5,7 +5,7 @@ a piloted loop): a hover from the trim library, then 10 s of 50 Hz frames with a
 
 What makes such a loop fast on a CPU (``xv15 bench`` measures it):
 - JAX's runtime on one core (``xv15gym.runtime.one_core_runtime``), called before anything
-  uses JAX: a step is some hundreds of tiny kernels, and hand-offs between cores cost more
+  uses JAX: a step is many tiny kernels, and hand-offs between cores cost more
   than they do.
 - The state stays on the device as one flat vector between calls: one buffer in and out per
   frame instead of one per ``State`` member.
@@ -57,8 +57,8 @@ def main(argv: list[str] | None = None) -> dict:
     # Calm air: the key only feeds the turbulence, which is off. With turbulence, give every
     # frame its own key (e.g. jax.random.fold_in(key, frame) inside the jitted frame).
     key = jax.random.PRNGKey(0)
-    # The two lever positions as device scalars, made once (a new array per frame costs more
-    # than a tenth of a frame).
+    # The two lever positions as device scalars, made once (a new array per frame is a transfer
+    # to the device per frame, a sizeable share of a frame's cost).
     lever_trim = jnp.asarray(c0.collective, jnp.float32)
     lever_up = lever_trim + 0.05
     v = flat0

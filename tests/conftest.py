@@ -30,9 +30,8 @@ os.environ.setdefault("XV15_JAX_CACHE", "0")
 # The session's own persistent compilation cache, in a fresh temporary folder (nothing is read
 # from an earlier run or the user's cache, so every run compiles what it tests at least once):
 # a program compiled again under another jit wrapper, e.g. the same step built in another test
-# module, is read back instead of compiled. XLA compiles are most of the run's time: measured on
-# the default run, 461 s of backend compiles in 11 min, of which 13 cache hits saved 131 s
-# (programs that compile in over 1 s are stored). Set XV15_TEST_JAX_CACHE=0 to compile
+# module, is read back instead of compiled. XLA compiles are most of the run's time (programs
+# that compile in over 1 s are stored). Set XV15_TEST_JAX_CACHE=0 to compile
 # everything afresh. Set here, at import, ahead of any compile: JAX opens the cache at the
 # first compile that finds a folder set and ignores later changes of the setting (so the CLI
 # test that sets and restores it does not move this cache). An in-process `xv15 bench` (the slow

@@ -79,7 +79,7 @@ def test_scas_roll_step_reaches_and_holds_the_commanded_bank(setup, case):
     ph = logs["phi_deg"]
     target = ph[int(0.98 / DT)] + 3.0
     w = _window(3.0, 10.0)
-    # Measured: within 0.82 deg (hover) and 0.92 deg (airplane) of the command after 3 s.
+    # Within 1 deg of the command from 3 s on.
     assert np.max(np.abs(ph[w] - target)) < 1.0
 
 
@@ -109,6 +109,6 @@ def test_turn_hold_keeps_the_turn_coordinated_at_speed(setup):
     assert np.max(np.abs(logs["phi_deg"][w] - logs["phi_deg"][0] - 9.0)) < 1.5
     # Turning (heading changes) with the lateral specific force within 0.05 g.
     assert abs(logs["psi_deg"][-1] - logs["psi_deg"][0]) > 2.0
-    # Measured: 0.058 g at most after 3 s (the roll-in transient), coordinated afterwards.
+    # Under 0.075 g from 3 s on (the roll-in transient), coordinated (mean under 0.03 g) from 6 s.
     assert np.max(np.abs(logs["ny_g"][w])) < 0.075
     assert abs(np.mean(logs["ny_g"][_window(6.0, 10.0)])) < 0.03

@@ -54,7 +54,7 @@ def test_nothing_is_set_when_asked_not_to_or_too_late_or_on_another_jaxlib():
     assert _probe(XV15_XLA_DEFAULTS="0")["flags"] is None
     # JAX's backends already exist: XLA has read its flags; setting them now would mislead.
     assert _probe("import jax.numpy as jnp; jnp.ones(1)")["flags"] is None
-    # A jaxlib release the flags were not measured on (XLA aborts on a flag it does not know).
+    # A jaxlib release the flags were not checked with (XLA aborts on a flag it does not know).
     fake = "import jaxlib.version as real; m = types.ModuleType('jaxlib.version'); "
     fake += "m.__version__ = '0.99.0'; sys.modules['jaxlib.version'] = m"
     assert _probe(fake, "sys.modules['jaxlib.version'] = real")["flags"] is None

@@ -1,17 +1,14 @@
 """JAX's CPU runtime for a process that steps one aircraft call by call: its threads on one core.
 
-Why: one env step of one aircraft is about a thousand XLA kernels of a few hundred nanoseconds
-each (``benchmarks/kernels.py``). XLA:CPU runs the independent kernels of a program concurrently
-on its thread pool, one worker per core, and on a program this small the hand-offs between cores
-cost more than the kernels. Measured on the 2-core development machine (jax 0.10.2, the default
-step, state kept on the device, interleaved runs): 175-220 us per step with the default runtime,
-118-133 us with its threads on one core, the whole process pinned (``taskset -c 0``) or only the
-runtime (this module). Batched runs are the other way round: at N = 1024-4096 aircraft the
-parallel kernels use both cores, 46,000-64,000 steps/s with the default runtime against
-35,000-37,000 on one core, and XLA's compiler works on the same threads (the step compiles in
-about 7 s on one core against 5 s). So a process that steps one aircraft at a time (a Gymnasium
-env, a piloted loop, the single-instance benchmark) calls :func:`one_core_runtime` first; a
-batched run or a process dominated by compiles (trims, the gain design) keeps the default.
+Why: one env step of one aircraft is many small XLA kernels (``benchmarks/kernels.py`` counts
+them: ``xla_launches_per_step`` in ``xv15 bench --json``). XLA:CPU runs the independent kernels
+of a program concurrently on its thread pool, one worker per core, and on a program this small
+the hand-offs between cores cost more than the kernels. Batched runs are the other way round: at
+thousands of aircraft the parallel kernels use every core, and XLA's compiler works on the same
+threads. So a process that steps one aircraft at a time (a Gymnasium env, a piloted loop, the
+single-instance benchmark) calls :func:`one_core_runtime` first; a batched run or a process
+dominated by compiles (trims, the gain design) keeps the default. ``xv15 bench --json`` measures
+both (docs/performance.md).
 
 How: the pool's size and the placement of the runtime's threads follow the CPU affinity of the
 thread that creates JAX's backends; XLA has no option for it. :func:`one_core_runtime` creates
@@ -35,17 +32,12 @@ ENV_VAR = "XV15_ONE_CORE"
 # XLA:CPU code generation for the package's programs, set process-wide through XLA_FLAGS when
 # xv15gym is imported (xla_cpu_defaults). XLA:CPU emits its loop fusions either with its newer
 # fusion emitters (the default in jax 0.10) or with its elemental IR emitter; for this model the
-# latter compiles in about half the time and steps no slower. Measured on a 2-core machine, jax
-# 0.10.2, the default step compiled both ways in one process and timed in alternating blocks:
-# one aircraft on one core 188-234 against 194-291 us per step (medians of 7 blocks of 2,000,
-# three runs), 4,096 aircraft 32,200-35,000 against 33,400-34,100 steps/s (two runs: within the
-# noise), the step's compile 4.9-9.1 against 7.0-17.2 s, and the default test run 9 min 37 s
-# against 16 min 06 s (the same 550 tests pass; the committed gain table comes out
-# byte-identical). Set XV15_XLA_DEFAULTS=0 to keep XLA's own defaults.
+# latter compiles faster and steps no slower (docs/performance.md). Set
+# XV15_XLA_DEFAULTS=0 to keep XLA's own defaults.
 XLA_ENV_VAR = "XV15_XLA_DEFAULTS"
 XLA_CPU_FLAGS = ("--xla_cpu_use_fusion_emitters=false",)
 # XLA aborts the process on a flag it does not know, so the flags are only set for the jaxlib
-# releases they were measured on.
+# releases they were checked with.
 XLA_CPU_FLAGS_JAXLIB = ((0, 10), (0, 11))  # [from, to)
 
 

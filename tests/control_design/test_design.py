@@ -3,7 +3,7 @@ FCC), schedule handling, table filling and comparison, and the committed gain ta
 record.
 
 Everything here is numpy on small matrices or the committed files (no trim), except the slow
-regeneration check, which runs the whole ``xv15 design`` (about 2-3 min) into a temporary folder.
+regeneration check, which runs the whole ``xv15 design`` (minutes) into a temporary folder.
 """
 
 from __future__ import annotations

@@ -820,9 +820,8 @@ def stick_step(fp, fcc_flight):
 
 def test_scas_forward_stick_commands_a_nose_down_attitude(stick_step):
     """Attitude command at hover: the attitude command reaches its target; the pitch attitude
-    goes nose down toward it and is within 1.5 deg of the commanded change after 5 s (measured
-    -4.5 deg against -4.7 deg; -5.9 deg before fcc_update cancelled the stick's direct path),
-    without bank or yaw."""
+    goes nose down toward it and is within 1.5 deg of the commanded change after 5 s, without
+    bank or yaw."""
     d, want, outs, fs0 = stick_step
     assert want == pytest.approx(-4.7, abs=0.5)
     cmd = np.degrees(series(outs, "attitude_cmd")[:, 0] - float(fs0.att_cmd[0]))

@@ -91,13 +91,10 @@ def test_touchdown_with_the_default_step_matches_1_ms_steps(
     height, vel_body, omega_body, brake, collective, stages
 ):
     """The gear's strut, tyre and friction dynamics at the default physics step (20 ms, 2
-    Runge-Kutta stages) and with 3 and 4 stages: 3 s from a touchdown against 1 ms steps.
-    Measured (2; 3; 4 stages): peak load factor 4.780, 4.757 and 4.743 against 4.752 g
-    (vertical), 3.196, 3.242 and 3.235 against 3.242 g (rolling), height within 3.4, 0.5 and
-    0.3 mm, attitude within 0.045, 0.026 and 0.016 deg, the track within 6.9, 2.1 and 1.4 mm
-    (rolling, 30 m covered). The strut force starts from zero at contact (``landing_gear``,
-    module notes): a damper force that jumped there cost the third stage 4.7 % of the peak and
-    7 mm of height."""
+    Runge-Kutta stages) and with 3 and 4 stages: 3 s from a touchdown against 1 ms steps, the
+    peak load factor, height, attitude and track within ``_GEAR_TOL``. The higher-order steps
+    meet their tighter tolerances because the strut force starts from zero at contact
+    (``landing_gear``, module notes), not with a damper force that jumps there."""
     jax.config.update("jax_enable_x64", False)
     peak_rel, dh, datt, dtrack = _GEAR_TOL[stages]
     p = load_params()

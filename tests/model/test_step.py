@@ -330,27 +330,27 @@ def test_trimmed_hover_stays_put_for_one_second(hover_responses):
 
 def test_collective_up_climbs(hover_responses):
     d = hover_responses[1]["collective"]
-    assert d["climb"] > 0.2  # m/s after 1 s (measured 0.59)
-    # A symmetric input: attitude nearly unchanged (measured 0.003 deg in pitch), none in roll/yaw.
+    assert d["climb"] > 0.2  # m/s after 1 s
+    # A symmetric input: attitude nearly unchanged in pitch, none in roll/yaw.
     assert abs(d["theta"]) < 0.1
     assert abs(d["phi"]) < 1e-3 and abs(d["psi"]) < 1e-3
 
 
 def test_forward_stick_pitches_nose_down(hover_responses):
     d = hover_responses[1]["long_stick"]
-    assert d["theta"] < -0.5 and d["q"] < -0.02  # deg, rad/s (measured -2.0 deg, -0.072 rad/s)
+    assert d["theta"] < -0.5 and d["q"] < -0.02  # deg, rad/s after 1 s
     assert d["u"] > 0.0  # the tilted thrust starts the aircraft forward
 
 
 def test_right_stick_rolls_right(hover_responses):
     d = hover_responses[1]["lat_stick"]
-    assert d["phi"] > 0.8 and d["p"] > 0.02  # deg, rad/s (measured 2.6 deg, 0.089 rad/s)
+    assert d["phi"] > 0.8 and d["p"] > 0.02  # deg, rad/s after 1 s
     assert abs(d["psi"]) < 0.2 * d["phi"] and abs(d["theta"]) < 0.1 * d["phi"]
 
 
 def test_right_pedal_yaws_nose_right(hover_responses):
     d = hover_responses[1]["pedal"]
-    assert d["psi"] > 0.2 and d["r"] > 0.005  # deg, rad/s (measured 0.57 deg, 0.021 rad/s)
+    assert d["psi"] > 0.2 and d["r"] > 0.005  # deg, rad/s after 1 s
     assert abs(d["phi"]) < 0.3 * d["psi"] and abs(d["theta"]) < 0.1 * d["psi"]
 
 
@@ -368,7 +368,7 @@ def test_nacelle_forward_accelerates_in_conversion(trimmer, params32, jit_step, 
     assert not bool(info.diverged)
     assert float(x.nacelle) < float(base_x.nacelle) - math.radians(3.0)  # the nacelles moved
     du = motion(x)["u"] - motion(base_x)["u"]
-    assert du > 0.03  # m/s after 1 s (measured 0.14)
+    assert du > 0.03  # m/s after 1 s
 
 
 # ----------------------------------------------------------------------------------------------
@@ -409,12 +409,11 @@ def descent_sim(trimmer):
 def test_stiff_inflow_in_a_descent_is_integrated_accurately(
     params32, descent_sim, jit_step, env, key
 ):
-    """From the 80-kt descent trim (the airframe diverges slowly in pitch, about -10 deg in 2 s):
-    the default step (one 20 ms Lawson step of 2 stages), 3 and 4 stages and 5 substeps (4 ms)
-    stay within 0.01 deg of pitch and 0.005 m/s of 20 substeps of RK4 over 2 s (measured
-    0.0007 deg, 0.0028 m/s by default, 0.0006 deg and 4e-4 m/s with 3 stages); the real blades at
-    their 10 ms steps within 0.05 deg. Plain RK4 at 4 ms is beyond its stability limit here
-    (3.9 ms) and was 3.2 deg and 2.1 m/s off."""
+    """From the 80-kt descent trim (the airframe diverges slowly in pitch, more than 5 deg in
+    2 s): the default step (one 20 ms Lawson step of 2 stages), 3 and 4 stages and 5 substeps
+    (4 ms) stay within 0.01 deg of pitch and 0.005 m/s of 20 substeps of RK4 over 2 s; the real
+    blades at their 10 ms steps within 0.05 deg of their own 1 ms steps. The stiff inflow here
+    is beyond plain RK4's stability limit at 4 ms (module notes of ``integrate``)."""
     x0, c = descent_sim
     fine_cfg = SimConfig(substeps=20, stages=4)
     fine, info = fly(jit_step, params32, x0, c, env, key, n=100, config=fine_cfg)
@@ -433,7 +432,7 @@ def test_stiff_inflow_in_a_descent_is_integrated_accurately(
     assert not bool(info.diverged)
     assert abs(motion(x)["theta"] - motion(fine_real)["theta"]) < 0.05
     # The revolution average leaves out the real blades' rectified 3/rev loads: a small change
-    # of the flight path (measured 0.012 deg of pitch, 3e-3 m/s after 2 s).
+    # of the flight path, under 0.1 deg of pitch after 2 s.
     assert abs(motion(fine_real)["theta"] - ref["theta"]) < 0.1
 
 
@@ -462,7 +461,7 @@ def test_the_default_rotor_average_errs_by_a_zero_mean_4_per_rev_ripple(params32
     assert np.abs(ref).max() < 1e-3  # the trim: m/s^2, rad/s^2
     ripple4 = np.abs(avg4 - ref).max(axis=0)
     ripple3 = np.abs(real - ref).max(axis=0)
-    assert ripple4.max() > 1e-3  # a real ripple (measured 0.019 m/s^2 in heave)
+    assert ripple4.max() > 1e-3  # a real ripple, largest in heave
     np.testing.assert_allclose(avg4.mean(axis=0), ref, atol=0.05 * ripple4.max())
     # Heave and pitch, the ripple's largest members: the 4-point quadrature's is the smaller.
     assert ripple4[2] < ripple3[2] and ripple4[4] < ripple3[4]
@@ -560,12 +559,11 @@ def test_lawson_step_converges_at_the_order_of_its_tableau(stages, order):
     """On a nonlinear system that couples the rotor block (stiff linear parts as above) to the
     four other states, the error after 0.2 s falls by 2^order per halving of the step, against
     an accurate solution (scipy's DOP853): Ralston's method is second-order, Heun's third, RK4
-    fourth, also in Lawson form (measured from 5 ms down: 2.91, 2.98 for Heun's and 3.9, 4.0
-    for RK4; Ralston's from 0.625 ms down, 2.13 and 2.07, since its error's third-order term
-    still shows at coarser steps: 2.4-2.5 from 5 ms). At coarser steps the stiff inflow
-    (|A h| = 18 at 20 ms) holds the observed rate of all three between 2.6 and 3.7, an order
-    reduction of exponential integrators on stiff problems (Hochbruck & Ostermann 2010,
-    sec. 2.5): at 20 ms the second- and the third-order step err alike here (4.4e-4)."""
+    fourth, also in Lawson form, each rate within 0.35 of its order. Heun's and RK4 are checked
+    from 5 ms down, Ralston's from 0.625 ms down, since its error's third-order term still shows
+    at coarser steps. At much coarser steps the stiff inflow (|A h| = 18 at 20 ms) reduces the
+    observed order, as exponential integrators do on stiff problems (Hochbruck & Ostermann,
+    Acta Numerica 19 (2010), sec. 2.5)."""
     lm = _flap_matrix()
     x0 = np.r_[0.3, -0.2, np.linspace(-0.05, 0.05, 12), np.linspace(0.02, 0.06, 6), 0.4, -0.1]
 

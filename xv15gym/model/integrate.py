@@ -2,12 +2,11 @@
 
 Fixed-step explicit Runge-Kutta over ``substeps`` physics steps inside one ``lax.scan`` (no Python
 loop under ``jit``), in Lawson (integrating-factor) form for the rotors (``_flat_lawson_rk``): two
-parts of them are solved exactly over each step, their coefficients frozen at its start.
+parts of them are solved exactly over each step, their coefficients frozen at its start, because
+they are too stiff for an explicit 20 ms step:
 
-* The inflow's mass-flow relaxation: -400 1/s in level helicopter-mode flight at 80 kt and -700
-  to -1,000 1/s in descents at 80-120 kt. Plain RK4 would need steps below 2.6-3.9 ms there (at
-  the former default of 4 ms it ran unstable in those descents and was 3 deg of pitch off after
-  2 s).
+* The inflow's mass-flow relaxation: about -400 1/s in level helicopter-mode flight at 80 kt and
+  -700 to -1,000 1/s in descents at 80-120 kt, where plain RK4 would need steps of 2.6-3.9 ms.
 * The flap equations' structural part (``rotor.flap_stiffness``): the coning mode at 1.55/rev
   (96 rad/s at 589 rpm) and the gimbal's gyroscopic modes, the progressing one at
   -12 +- 118j 1/s with its aerodynamic damping: |lambda h| = 1.9 and 2.4 at 20 ms, beyond the
@@ -16,52 +15,38 @@ parts of them are solved exactly over each step, their coefficients frozen at it
 What the stages integrate then is the airframe, the aerodynamic part of the flapping, the drive
 train, actuators, sensors and gear: slow or well-damped dynamics at a 20 ms step, which two
 stages integrate to well within the model's own fidelity. The default (``SimConfig.stages =
-2``) is Ralston's second-order method, 2 model evaluations per 20 ms step; ``stages=3``, Heun's
-third-order method, takes 3 and ``stages=4``, classical RK4, 4, in the same Lawson form (the
-step is launch-bound on one aircraft and arithmetic-bound in batches, so the cost follows the
-evaluations: 2 stages run one aircraft in 94 against 120 us per step with 3, and 4,096 in a
-batch at 126,000 against 87,000 steps/s, README). Two stages have no stability on the
-imaginary axis (|R(iy)| = 1 + y^4/8 to leading order), which is harmless here because the
-oscillatory modes that are fast at this step, coning and gimbal, are the exact part; at six
-trims from hover to 250 kt the one-step map's largest eigenvalue moduli are those of 20
-substeps of RK4 to 3e-4 (hover's unstable mode: 1.00271 against 1.00240; 3 stages 1.00278),
-the fast modes' to 2e-4 (0.9050 against 0.9048): no spurious growth. The other bound
-on the step is, on the real blades, the 3/rev hub loads: a 3/rev period is 34 ms at 589 rpm, so
-20 ms steps sample it below its Nyquist rate. In forward flight in helicopter and conversion
-mode that aliasing was the only error of note: on the real blades 1 substep (20 ms) was 0.13 deg
-of pitch and 0.036 m/s off 20 substeps after 2 s in an 80-kt descent and 0.08 deg, 0.047 m/s
-after a stick step at 120 kt, nacelle 60 deg; 2 substeps (10 ms) 0.002-0.004 deg.
+2``) is Ralston's second-order method, 2 model evaluations per step; ``stages=3``, Heun's
+third-order method, takes 3 and ``stages=4``, classical RK4, 4, in the same Lawson form. The
+step's cost follows its model evaluations (docs/performance.md). Two stages have no stability
+on the imaginary axis (|R(iy)| = 1 + y^4/8 to leading order), which is harmless here because
+the oscillatory modes that are fast at this step, coning and gimbal, are the exact part, so the
+one-step map shows no spurious growth against fine RK4 steps. The other bound on the step is,
+on the real blades, the 3/rev hub loads: a 3/rev period is 34 ms at 589 rpm, so 20 ms steps
+sample it below its Nyquist rate, and that aliasing is the real blades' main step error in
+forward flight in helicopter and conversion mode.
 
 So by default (``SimConfig()``) each rotor's blade-element loads are the average over one
 revolution, taken as a quadrature over ``rotor_azimuths = 4`` equally spaced virtual blades (the
 GTRS rotor is a rotor-disc model as well, and trim and linearisation average over 12), and the
 0.02 s env step is one Lawson step of 2 stages. The quadrature's error is a zero-mean ripple at
-4/rev (the blade loads' 4th harmonics), 5-10 times smaller than the real blades' 3/rev ripple
+4/rev (the blade loads' 4th harmonics), smaller than the real blades' 3/rev ripple
 (``test_the_default_rotor_average_errs_by_a_zero_mean_4_per_rev_ripple``); 4 is chosen because
 4 Omega, 216-247 rad/s at 517-589 rpm, stays 67-98 rad/s clear of the 50 Hz step's sampling rate
 (314 rad/s), so the ripple never aliases into the flight dynamics (5 and 6 virtual blades would
-come within 6 and 11 rad/s of it). Measured against 20 substeps of 4 stages (float32, 2 s;
-2 stages, then 3 and 4): the 80-kt descent 0.0007 deg of pitch and 0.0028 m/s (0.0006 and
-0.0005 deg; the former scheme, RK4 with only the inflow solved exactly, 0.0021 deg), the 120-kt
-stick step at nacelle 60 deg 0.011 deg and 0.0068 m/s (0.0063 and 0.0001 deg; former 0.0071),
-a hover collective step 0.0004 deg and 0.0025 m/s (3 stages 0.0002 deg, 5e-4 m/s), a 170-kt
-airplane-mode lateral stick step 0.0041 deg of roll and 5e-4 m/s (3 stages under 1e-4 deg)
-(``tests/model/test_step.py``). What
-the average leaves out, the 3/rev loads' rectified effect on the flight path, is 0.05 deg of
-pitch in 2 s after the 120-kt stick step (-8.88 against -8.93 deg).
+come within 6 and 11 rad/s of it). ``tests/model/test_step.py`` holds the default, 3 and 4
+stages within 0.01 deg of pitch and 0.005 m/s of 20 substeps of RK4 over 2 s of an 80-kt
+descent; what the average leaves out, the real blades' rectified 3/rev loads, changes the
+flight path there by under 0.1 deg of pitch.
 
-On the gear (``tests/model/test_landing_gear.py``, 3 s against 1 ms steps) the gear's fast
-strut and tyre dynamics are where the second-order step shows most: a 2 m/s touchdown peaks at
-4.780 g against 4.752 g (+0.6 %; 3 stages 4.757 g, 4 stages 4.743 g), the height within 3.4 mm
-(3 stages 0.2 mm), the attitude within 0.05 deg; rolling on at 10 m/s the peak is 3.196
-against 3.242 g (-1.4 %; 3 stages 3.242 g) and the track within 7 mm after 30 m (3 stages
-2 mm). Where the touchdown loads themselves are studied, ``SimConfig(stages=3)`` (or
-substeps) buys that accuracy back. That needs the strut force to start from zero at contact
-(``landing_gear``): with a linear damper's jump there the third stage was 4.7 % high on the
-peak and 7 mm off in height (4 stages 0.3 %).
-``REAL_BLADES`` (``SimConfig(substeps=2, stages=3, rotor_azimuths=None)``, an earlier default)
-flies the real blades with their 3/rev vibration at 10 ms steps (6 evaluations,
-about half the speed).
+The gear's fast strut and tyre dynamics are where the second-order step shows most:
+``tests/model/test_landing_gear.py`` holds it, over 3 s from a touchdown against 1 ms steps,
+within 2 % of the peak load factor, 5 mm of height, 0.08 deg of attitude and 10 mm of track, and
+3 or 4 stages within 1 %, 2 mm, 0.05 deg and 5 mm. Where the touchdown loads themselves are
+studied, ``SimConfig(stages=3)`` (or substeps) buys that accuracy back. That needs the strut
+force to start from zero at contact (``landing_gear``): a damper force that jumps there costs
+the higher-order steps their accuracy on the peak.
+``REAL_BLADES`` (``SimConfig(substeps=2, stages=3, rotor_azimuths=None)``) flies the real blades
+with their 3/rev vibration at 10 ms steps (6 model evaluations per env step).
 Controls, wind and turbulence are held over the env step; the Dryden filter advances once per
 env step. The quaternion is renormalised after the step. Where the state's leaves differ in
 dtype (not flattenable to one vector), the step is plain RK4 on the pytree (``rk4``).
@@ -165,9 +150,8 @@ class SimConfig:
             )
 
 
-# The rotors on their three real blades (3/rev loads) at the 10 ms steps those need: the former
-# default, in 3 stages as it was measured then: about half the speed of ``SimConfig()``
-# (module notes).
+# The rotors on their three real blades (3/rev loads) at the 10 ms steps those need, in 3 stages:
+# 6 model evaluations per env step against the default's 2 (module notes).
 REAL_BLADES = SimConfig(substeps=2, stages=3, rotor_azimuths=None)
 
 

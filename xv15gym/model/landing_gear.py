@@ -6,13 +6,11 @@ c*(delta/delta_s)*delta_dot (never pulling), with delta_s the static deflection.
 grows with the compression (the contact form of Hunt and Crossley, J. Appl. Mech. 42 (1975)
 440-445, exponent 1): at the static deflection it is the linear damper c of the data's damping
 ratio, so the aircraft at rest on its gear has that damping ratio, and the force starts from
-zero at contact instead of jumping to c*delta_dot. With the linear damper the peak of every
-touchdown was in its first instant and the jump in the state derivative cost the Runge-Kutta
-step its accuracy there (the third stage 4.7 % high on the peak, ``integrate``). Now a
-touchdown at 250 ft/min on rotor thrust (the demo flight) peaks at about 2.0 g in mid-stroke
-(2.5 g at contact with the linear damper); a 2 m/s drop without rotor thrust at 4.75 g (3.66
-g), as the weaker early damping leaves more of the energy to the linear spring: an oleo's air
-spring and orifice are not modelled.
+zero at contact instead of jumping to c*delta_dot. Why: a jump in the state derivative at contact
+costs the Runge-Kutta step its accuracy there (``integrate``, module notes). A touchdown's peak
+load then comes in mid-stroke, not at the first instant; a hard drop without rotor thrust peaks
+higher than with a linear damper, as the weaker early damping leaves more of the energy to the
+linear spring (an oleo's air spring and orifice are not modelled).
 
 Tyre forces: rolling/braking friction along the wheel heading, side friction across it, both
 regularised with tanh over a small creep speed so the model is smooth at rest. Gear position (0

@@ -1,16 +1,16 @@
 """Random draws with the numbers of ``jax.random`` and fewer kernels: normal and uniform draws
 and key splits (the turbulence, the environments' resets and their per-step keys).
 
-Why not ``jax.random.normal`` itself: on the CPU, JAX lowers its Threefry-2x32 hash as a loop
-over the hash's five groups of four rounds (which keeps the compile of large programs short),
-and that loop is about 90 kernel launches for the five numbers the Dryden filter draws per env
-step, nearly a tenth of a single-instance step's. Written out, the 20 rounds of 32-bit integer
+Why not ``jax.random.normal`` itself: on the CPU, JAX lowers its Threefry-2x32 hash as a loop over
+the hash's five groups of four rounds (which keeps the compile of large programs short), and that
+loop is many kernel launches per draw, a cost the single-instance step pays on every env step (the
+Dryden filter draws five numbers per env step). Written out, the 20 rounds of 32-bit integer
 arithmetic are elementwise and XLA fuses them into one kernel. The hash (Salmon, Moraes, Dror &
 Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC '11, Threefry-2x32 with 20 rounds), the
-counter layout (JAX's, with ``jax_threefry_partitionable``, its default) and the map from bits
-to floats follow JAX's, so the draws equal ``jax.random.normal`` bit for bit (a test checks it);
-under any other PRNG setting (another implementation, the former counter layout, a dtype other
-than float32/float64) :func:`normal` calls ``jax.random.normal``.
+counter layout (JAX's, with ``jax_threefry_partitionable``, its default) and the map from bits to
+floats follow JAX's, so the draws equal ``jax.random.normal`` bit for bit (a test checks it); under
+any other PRNG setting (another implementation, the former counter layout, a dtype other than
+float32/float64) :func:`normal` calls ``jax.random.normal``.
 """
 
 from __future__ import annotations
@@ -65,8 +65,8 @@ def _threefry_key_data(key: jax.Array) -> jax.Array | None:
 
 def split(key: jax.Array, num: int = 2) -> jax.Array:
     """``jax.random.split(key, num)`` for raw uint32 keys, bit for bit, as one fused kernel (JAX
-    lowers its split as the hash's loop: about 90 launches per split on the CPU, which a
-    Gymnasium env pays on every step). Other keys and settings go to ``jax.random.split``."""
+    lowers its split as the hash's loop, many launches on the CPU, which a Gymnasium env pays
+    on every step). Other keys and settings go to ``jax.random.split``."""
     data = _threefry_key_data(key)
     if data is None or jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
         return jax.random.split(key, num)

@@ -129,17 +129,13 @@ def _once(*arrays: Array) -> tuple[Array, ...]:
     """``arrays`` unchanged (bit for bit, same shapes), as values XLA computes once and stores.
 
     Why: XLA's CPU backend fuses a cheap-looking producer into every consumer, so the sines
-    and cosines of the (Npsi, 1) blade angles were recomputed in each of the eight fusions of
-    the (Npsi, N) station arithmetic that read them: in the batched step (N = 4096, XLA profile)
-    fusions holding those sines and cosines took 38 % of the kernel time. A division is one of
-    the operations XLA's fusion never duplicates into several consumers, and x / 1 is exact;
-    the 1 is formed at run time (1 + 0 * x, which XLA does not fold for floats) so that the
-    division stays. ``jax.lax.optimization_barrier`` does not help, as XLA's CPU pipeline
-    removes it before fusion. The division replaced a product with the identity matrix, which
-    XLA hands to a library matrix kernel: measured in one process, 40 alternating blocks of
-    200 steps each, one aircraft on one core 75.9 against 83.7 us per step (first quartiles), 4,096
-    aircraft 133,000 against 132,000 steps/s (medians); without any of it, 77.6 us and
-    112,000 steps/s.
+    and cosines of the (Npsi, 1) blade angles would be recomputed in each fusion of the
+    (Npsi, N) station arithmetic that reads them. A division is one of the operations XLA's
+    fusion never duplicates into several consumers, and x / 1 is exact; the 1 is formed at run
+    time (1 + 0 * x, which XLA does not fold for floats) so that the division stays and XLA
+    materialises its result once. ``jax.lax.optimization_barrier`` does not help, as XLA's CPU
+    pipeline removes it before fusion, and a product with the identity matrix would go to a
+    library matrix kernel (docs/performance.md).
     """
     s = jnp.stack(arrays, axis=-1)
     one = 1.0 + 0.0 * s.reshape(-1)[0]  # 1 (NaN where the values are not finite)
@@ -159,7 +155,7 @@ def section_coefficients(
     """
     m = jnp.minimum(mach, p.mach_cap)
     # sqrt(1 / y), not 1 / sqrt(y): XLA rewrites the latter to rsqrt, which its CPU backend
-    # emits as scalar code on these 4-d station arrays (about 4x slower than sqrt, measured).
+    # emits as scalar code on these 4-d station arrays (sqrt is vectorised).
     pg = jnp.sqrt(1.0 / (1.0 - m * m))
     a_e = _wrap(alpha - p.alpha0)
     x = (a_e / p.alpha_stall) ** 2

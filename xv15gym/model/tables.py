@@ -110,11 +110,9 @@ def _interp(vals, x0, inv_dx, coords, side: str = "floor") -> Array:
         base = base + i * strides[axis]
         offs = offs + bits[:, axis] * strides[axis]
         w = w * jnp.where(jnp.asarray(bits[:, axis] == 1), f, 1.0 - f)
-    # One gather of the corners' channel rows. (A per-point dynamic_slice of the corner block,
-    # once used for a few points in a large table to keep XLA from splitting the gather over
-    # threads, measured slower both ways in one process: for one aircraft 131 against 123 us
-    # per step, batched, where each vmapped slice became a gather of its own block, 85,000
-    # against 97,000 steps/s at N = 4096.)
+    # One gather of the corners' channel rows, not a per-point dynamic_slice of the corner
+    # block: that is slower for one aircraft and batched, where each vmapped slice becomes a
+    # gather of its own (docs/performance.md).
     flat = vals.reshape((-1,) + chan)
     idx = base[..., None] + jnp.asarray(offs)
     corners = jnp.take(flat, idx, axis=0, mode="clip")  # shape + (2^d,) + chan
@@ -268,8 +266,8 @@ def make_merged_table(
     """One table holding the channels of several that are looked up at the same coordinates
     (numpy, load time).
 
-    Why: on the CPU a lookup costs about three kernel launches whatever its size (the cell
-    arithmetic, the gather, the weighted sum), and one aircraft's step is launch-bound; tables
+    Why: on the CPU a lookup costs its kernel launches whatever its size (the cell arithmetic,
+    the gather, the weighted sum), and one aircraft's step is launch-bound; tables
     read at the same flight condition (the wing's schedules over mast angle and flap, the
     tail's dynamic-pressure and wake tables, ...) then cost one lookup instead of several.
 

@@ -61,11 +61,11 @@ _TAN_PI_8 = 0.41421356237309503
 def atan2(y: Array, x: Array) -> Array:
     """``jnp.arctan2`` for float64; for float32 the same function as elementwise arithmetic.
 
-    XLA on the CPU evaluates float32 ``atan2`` one element at a time (about 12 ns each,
-    measured here: a third of the blade-element rotor's cost); this form vectorises and fuses
-    with its neighbours. Octant reduction to |t| <= 1, then to |t| <= tan(pi/8) by
-    atan(t) = pi/4 + atan((t - 1)/(t + 1)). Agrees with ``jnp.arctan2`` in float32 to a few
-    units in the last place (tests/model/test_vec.py); returns 0 at the origin as it does.
+    XLA on the CPU evaluates float32 ``atan2`` one element at a time, a large share of the
+    blade-element rotor's cost; this form vectorises and fuses with its neighbours. Octant
+    reduction to |t| <= 1, then to |t| <= tan(pi/8) by atan(t) = pi/4 + atan((t - 1)/(t + 1)).
+    Agrees with ``jnp.arctan2`` in float32 to a few units in the last place
+    (tests/model/test_vec.py); returns 0 at the origin as it does.
     """
     if jnp.result_type(y, x) != jnp.float32:
         return jnp.arctan2(y, x)
