@@ -38,8 +38,8 @@ The trims run in schedule order (warm starts along each nacelle row); the point 
 independent and run in one process per core (``XV15_DESIGN_WORKERS`` overrides the count).
 
 The design is a closed-form loop shaping on quasi-steady derivatives plus a small grid search
-on the full linear model: python-control's ``interconnect`` would cost about 0.25 s per
-candidate (control_design.md section 3.1), so the closed loops are assembled directly in
+on the full linear model. python-control's ``interconnect`` is too slow for a grid search
+(docs/control_design.md, "Gain design method"), so the closed loops are assembled directly in
 numpy; python-control ``ss`` objects are produced for the report and for users.
 """
 
@@ -72,6 +72,7 @@ from xv15gym.model.fcc import (
     GAINS_FILE,
     PROVENANCE_FILE,
     data_fingerprint,
+    fingerprint_files,
 )
 from xv15gym.model.params import Params, load_params, load_toml
 
@@ -470,15 +471,10 @@ def assess(
     return res
 
 
-# A real pole slower than this counts as neutrally stable (time to double above 350 s): with
-# the attitude held in hover the speed mode is neutral (X_u ~ 1e-4 1/s), which is physics, not
-# a design defect; the report lists it. At 20-40 kt in helicopter mode the same speed mode
-# (u with w) is neutral with the attitude held and leaks unstable through the retention washout,
-# roughly in proportion to 1 / tau (largest real part at 40 kt 0.0136 1/s at 10 s, 0.0038 at
-# 80 s, 0.00199 at 160 s; at 20 kt 0.0041 at 80 s, 0.0022 at 160 s, 0.00196 at 320 s), so the
-# designs there sit just inside this limit, by 6e-6 and 4e-5 1/s: far beyond rounding. (The
-# search's ranking tolerance, ``_REAL_PART_TIE``, keeps plants that differ by rounding on the
-# same table.)
+# A real pole slower than this counts as neutrally stable (time to double above 350 s). With the
+# attitude held, the speed mode (hover, and 20-40 kt in helicopter mode) is neutral, which is
+# physics, not a design defect (the report lists it); the retention washout lets it leak
+# slightly unstable, roughly in proportion to 1 / tau, so the designs there use long washouts.
 NEUTRAL_REAL_POLE = 0.002
 
 
@@ -604,16 +600,12 @@ def _stable_eigs(a: np.ndarray) -> tuple[bool, float]:
 # Stable SAS candidates whose margins are computed per axis and pass (in order of least gain).
 _SAS_MAX_CHECKED = 12
 
-# Ranking by how unstable a loop is, to _REAL_PART_TIE (1/s). Without it the search followed the
-# float rounding of the model. Where no candidate of an axis is stable because of a mode that
-# the axis does not move (in the first sweep, with the other axes at their starting gains, at
-# 90 deg / 20-40 kt), the candidates' largest real parts differ by 1e-14 to 1e-13 1/s, and the
-# "least unstable" candidate was a draw of the rounding: a table lookup rewritten to the same
-# arithmetic in another order (plant changed by 5e-13) moved the committed 40 kt SAS from
-# k_q_sas 2.26 to 3.80. 1e-6 1/s is a time to double of 8 days and 1e7 times that noise.
-# ``_least_unstable`` takes every candidate within it of the least unstable as equal; where a
-# few designs are sorted (washouts, SCAS designs) the real parts are rounded to multiples of it
-# (a pair could straddle a rounding boundary, a chance of about 1e-7 at this noise).
+# Ranking by how unstable a loop is, to _REAL_PART_TIE (1/s). Where no candidate of an axis is
+# stable because of a mode that the axis does not move, the candidates' largest real parts
+# differ by float rounding only, and without a tolerance the choice would follow that rounding.
+# 1e-6 1/s is a time to double of 8 days, far above that noise. ``_least_unstable`` takes every
+# candidate within it of the least unstable as equal; where a few designs are sorted (washouts,
+# SCAS designs) the real parts are rounded to multiples of it.
 _REAL_PART_TIE = 1e-6
 # Scores (margin ratios, the turn hold's damping score) within this of the best count as equal
 # (the first in grid order is kept), for the same reason.
@@ -1112,6 +1104,7 @@ def _run_design(out_table: Path, out_provenance: Path, progress: bool, keep_plan
         "date_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "code_version": _git_version(),
         "data_sha256": data_fingerprint(),
+        "data_files": list(fingerprint_files()),
         "design_code_sha256": design_code_fingerprint(),
         "gain_table_sha256": hashlib.sha256(out_table.read_bytes()).hexdigest(),
         "design_targets": {sec: t[sec] for sec in ("targets", "design")},

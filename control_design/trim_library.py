@@ -24,11 +24,12 @@ import numpy as np
 
 from control_design.trim import TrimCondition, Trimmer, condition_vector, summary, x64
 from xv15gym.model import units as U
-from xv15gym.model.params import DATA_DIR, DataError, files_fingerprint, read_toml
+from xv15gym.model.params import DATA_DIR, DataError, read_toml
 from xv15gym.model.trim_library import (
     CONDITION_KEYS,
-    FINGERPRINT_GLOBS,
     LIBRARY_FILE,
+    data_fingerprint,
+    fingerprint_files,
     library_text,
 )
 
@@ -230,7 +231,7 @@ def _generate(out: Path, spec: Path, trimmer: Trimmer | None, progress: bool) ->
     if current:
         try:
             rec = json.loads(prov.read_text(encoding="utf-8"))
-            current = rec.get("data_sha256") == files_fingerprint(data_dir, FINGERPRINT_GLOBS)
+            current = rec.get("data_sha256") == data_fingerprint(data_dir)
         except (json.JSONDecodeError, UnicodeDecodeError):
             current = False
     wall = time.perf_counter() - t0
@@ -242,8 +243,8 @@ def _generate(out: Path, spec: Path, trimmer: Trimmer | None, progress: bool) ->
             "generator": "xv15 trim --library (control_design/trim_library.py)",
             "date_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "code_version": _git_version(),
-            "data_sha256": files_fingerprint(data_dir, FINGERPRINT_GLOBS),
-            "data_files": list(FINGERPRINT_GLOBS),
+            "data_sha256": data_fingerprint(data_dir),
+            "data_files": list(fingerprint_files(data_dir)),
             "library_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
             "points_sha256": hashlib.sha256(Path(spec).read_bytes()).hexdigest(),
             "code_sha256": code_fingerprint(),

@@ -9,6 +9,7 @@ import pytest
 
 import control_design.trim as trim_mod
 from xv15gym import cli
+from xv15gym.model import units as U
 
 pytestmark = pytest.mark.usefixtures("x64")
 
@@ -144,7 +145,7 @@ def test_trim_options_reach_the_condition(shared_trimmer, capsys):
     lift = -sum(c["Z_lb"] for c in level["components"].values())
     assert lift == pytest.approx(12000.0, rel=0.05)
     # Climbing at 3 deg at 60 kt takes W V sin(gamma) more power (about 190 hp at 12,000 lb).
-    extra = 12000.0 * 60.0 * 1.68781 * math.sin(math.radians(3.0)) / 550.0
+    extra = 12000.0 * U.LBF * 60.0 * U.KT * math.sin(math.radians(3.0)) / U.SHP
     assert climb["power_shp"] - level["power_shp"] == pytest.approx(extra, rel=0.35)
     # Rotors left, right: mirror images in symmetric flight.
     tl, tr_ = level["thrust_per_rotor_lb"]

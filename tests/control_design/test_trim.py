@@ -1,7 +1,8 @@
 """Tests of control_design.trim and control_design.linearize on the XV-15 model.
 
 GTRS fidelity: helicopter-mode level trims (nacelle 90 deg, flaps 40/25, sea level, 13,000 lb)
-against the GTRS trims of Kleinhesselink (2007), Table C-1: pitch attitude within 1.5 deg,
+against the GTRS trims of Kleinhesselink (2007), Table C-1, as the package holds them
+(``xv15gym/data/validation/gtrs_helicopter_trims.csv``): pitch attitude within 1.5 deg,
 longitudinal stick within 0.6 in, thrust per rotor within 6 %. Airplane mode: a level trim at
 170 KCAS and 8,000 ft within the installed power. Linearisation: ``jax.jacfwd`` Jacobians against
 central differences of the same reduced model.
@@ -12,6 +13,7 @@ The trimmer (session fixture, tests/conftest.py) runs in float64: this module sw
 
 from __future__ import annotations
 
+import csv
 import math
 
 import jax
@@ -29,15 +31,17 @@ from control_design.linearize import (
     to_statespace,
 )
 from control_design.trim import TrimCondition, summary
+from xv15gym.model import atmosphere as atm
 from xv15gym.model import units as U
+from xv15gym.model.params import DATA_DIR
 
-DEG = math.pi / 180.0
+DEG = U.DEG
 HELI = dict(nacelle=90.0 * DEG, flap=40.0 * DEG)
-# Kleinhesselink 2007, Table C-1: KCAS -> (pitch deg, long stick in, thrust per rotor lb).
-GTRS_C1 = {0.0: (1.11, 5.27, 7334.0), 40.0: (-2.52, 5.07, 6097.0), 80.0: (-9.35, 5.80, 6181.0)}
+GTRS_TRIMS_FILE = DATA_DIR / "validation" / "gtrs_helicopter_trims.csv"
+GTRS_QUANTITIES = ("pitch_deg", "long_stick_in", "thrust_per_rotor_lb")
+GTRS_SPEEDS_KT = (0.0, 40.0, 80.0)  # the Table C-1 speeds trimmed here (KCAS)
 TOLERANCE = {"pitch_deg": 1.5, "long_stick_in": 0.6, "thrust_rel": 0.06}
-# Cases the model misses, with the measured numbers (xfail notes). None at present: the model
-# gives 0.26 / 4.91 / 7032, -3.02 / 5.50 / 6333 and -9.60 / 6.15 / 6117 (commit 1f9b81d).
+# Cases the model misses, with the model's numbers for the xfail notes (none at present).
 MEASURED: dict[tuple[float, str], str] = {}
 AIRPLANE_PATH = [  # (KCAS, nacelle deg, flap deg, altitude ft): warm-started conversion
     (100.0, 60.0, 20.0, 0.0),
@@ -45,17 +49,38 @@ AIRPLANE_PATH = [  # (KCAS, nacelle deg, flap deg, altitude ft): warm-started co
     (170.0, 0.0, 0.0, 0.0),
     (170.0, 0.0, 0.0, 8000.0),
 ]
-POWER_LIMIT_SHP = 2 * 1802.0  # two LTC1K-4K at contingency rating, sea level
 
 
 pytestmark = pytest.mark.usefixtures("x64")
+
+
+def read_gtrs_helicopter_trims(path=GTRS_TRIMS_FILE) -> dict[float, dict[str, float]]:
+    """The published GTRS trims: airspeed kt -> {pitch_deg, long_stick_in, thrust_per_rotor_lb}."""
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    return {float(r["airspeed_kt"]): {q: float(r[q]) for q in GTRS_QUANTITIES} for r in rows}
+
+
+@pytest.fixture(scope="module")
+def gtrs_c1():
+    """Table C-1 at the speeds trimmed here."""
+    trims = read_gtrs_helicopter_trims()
+    assert set(GTRS_SPEEDS_KT) <= set(trims), sorted(trims)
+    return {kt: trims[kt] for kt in GTRS_SPEEDS_KT}
+
+
+@pytest.fixture(scope="module")
+def power_limit_shp(trimmer):
+    """Installed power: every engine at its contingency rating, sea level (the data file's)."""
+    p = trimmer.params
+    return p.n_engines * float(p.power_max) / U.SHP
 
 
 @pytest.fixture(scope="module")
 def heli_trims(trimmer, hover_trim):
     """KCAS -> (TrimResult, summary) in helicopter mode."""
     out = {0.0: hover_trim}
-    for kt in (40.0, 80.0):
+    for kt in GTRS_SPEEDS_KT[1:]:
         out[kt] = trimmer.trim(TrimCondition(airspeed=kt * U.KT, **HELI))
     return {kt: (r, summary(trimmer.params, r)) for kt, r in out.items()}
 
@@ -73,12 +98,13 @@ def airplane_trim(trimmer):
 # ----------------------------------------------------------------------------------------------
 # Helicopter mode against the GTRS
 # ----------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("kcas", list(GTRS_C1))
-def test_helicopter_trim_converges_to_a_tiny_residual(heli_trims, kcas):
+@pytest.mark.parametrize("kcas", GTRS_SPEEDS_KT)
+def test_helicopter_trim_converges_to_a_tiny_residual(heli_trims, trimmer, kcas):
     r, s = heli_trims[kcas]
     assert r.converged, r.message
     assert r.residual < 1e-8
-    assert s["rotor_rpm"] == pytest.approx(589.0, abs=1e-6)  # governor at its reference
+    rpm = float(trimmer.params.omega_helicopter) / U.RPM
+    assert s["rotor_rpm"] == pytest.approx(rpm, abs=1e-6)  # governor at its reference
 
 
 def _gtrs_case(kcas, quantity):
@@ -89,15 +115,11 @@ def _gtrs_case(kcas, quantity):
 
 @pytest.mark.parametrize(
     ("kcas", "quantity"),
-    [
-        _gtrs_case(kt, q)
-        for kt in GTRS_C1
-        for q in ("pitch_deg", "long_stick_in", "thrust_per_rotor_lb")
-    ],
+    [_gtrs_case(kt, q) for kt in GTRS_SPEEDS_KT for q in GTRS_QUANTITIES],
 )
-def test_helicopter_trim_matches_gtrs_table_c1(heli_trims, kcas, quantity):
+def test_helicopter_trim_matches_gtrs_table_c1(heli_trims, gtrs_c1, kcas, quantity):
     _, s = heli_trims[kcas]
-    pitch, stick, thrust = GTRS_C1[kcas]
+    pitch, stick, thrust = (gtrs_c1[kcas][q] for q in GTRS_QUANTITIES)
     if quantity == "pitch_deg":
         assert abs(s["pitch_deg"] - pitch) <= TOLERANCE["pitch_deg"], s["pitch_deg"]
     elif quantity == "long_stick_in":
@@ -109,13 +131,13 @@ def test_helicopter_trim_matches_gtrs_table_c1(heli_trims, kcas, quantity):
 
 def test_helicopter_trim_trends_with_speed(heli_trims):
     """Nose down and stick forward with speed; induced power falls from hover to 40 kt."""
-    s = {kt: heli_trims[kt][1] for kt in GTRS_C1}
+    s = {kt: heli_trims[kt][1] for kt in GTRS_SPEEDS_KT}
     assert s[0.0]["pitch_deg"] > s[40.0]["pitch_deg"] > s[80.0]["pitch_deg"]
     assert s[0.0]["long_stick_in"] < s[40.0]["long_stick_in"] < s[80.0]["long_stick_in"]
     assert s[40.0]["power_shp"] < s[0.0]["power_shp"]
 
 
-@pytest.mark.parametrize("kcas", list(GTRS_C1))
+@pytest.mark.parametrize("kcas", GTRS_SPEEDS_KT)
 def test_symmetric_trim_has_no_lateral_asymmetry(heli_trims, kcas):
     r, s = heli_trims[kcas]
     assert abs(s["roll_deg"]) < 1e-6
@@ -128,14 +150,14 @@ def test_symmetric_trim_has_no_lateral_asymmetry(heli_trims, kcas):
     assert left == pytest.approx(right, rel=1e-9)
 
 
-def test_hover_thrust_balances_weight(heli_trims, trimmer):
+def test_hover_thrust_balances_weight(heli_trims, trimmer, power_limit_shp):
     """In hover the two rotors carry the weight plus the download of their wake on the wing."""
     r, s = heli_trims[0.0]
     weight_lb = float(trimmer.params.mass) * U.G0 / U.LBF
     thrust_lb = sum(s["thrust_per_rotor_lb"])
     assert weight_lb == pytest.approx(13000.0, rel=1e-9)
     assert 1.0 < thrust_lb / weight_lb < 1.2  # download 0..20 % of the weight
-    assert abs(s["pitch_deg"]) < 5.0 and s["power_shp"] < POWER_LIMIT_SHP
+    assert abs(s["pitch_deg"]) < 5.0 and s["power_shp"] < power_limit_shp
 
 
 def test_trim_reports_power_against_the_engine_ratings(heli_trims, airplane_trim, trimmer):
@@ -146,8 +168,9 @@ def test_trim_reports_power_against_the_engine_ratings(heli_trims, airplane_trim
     sea_r, sea = heli_trims[0.0]
     cruise_r, cruise = airplane_trim[0][-1], airplane_trim[1]
     for r, s in ((sea_r, sea), (cruise_r, cruise)):
-        lapse = (float(r.outputs.rho) / 1.225) ** float(p.power_lapse)
-        assert s["power_available_shp"] == pytest.approx(2.0 * float(p.power_max) * lapse / U.SHP)
+        lapse = (float(r.outputs.rho) / atm.RHO0_KGM3) ** float(p.power_lapse)
+        power = p.n_engines * float(p.power_max) * lapse / U.SHP
+        assert s["power_available_shp"] == pytest.approx(power)
     assert cruise["power_available_shp"] < 0.9 * sea["power_available_shp"]
     for s in (sea, cruise):
         ratio = s["power_max_continuous_shp"] / s["power_available_shp"]
@@ -160,28 +183,28 @@ def test_trim_reports_power_against_the_engine_ratings(heli_trims, airplane_trim
 # ----------------------------------------------------------------------------------------------
 # Airplane mode
 # ----------------------------------------------------------------------------------------------
-def test_airplane_mode_cruise_trims_within_installed_power(airplane_trim):
+def test_airplane_mode_cruise_trims_within_installed_power(airplane_trim, trimmer, power_limit_shp):
     results, s = airplane_trim
     assert all(r.converged for r in results), [r.message for r in results]
     r = results[-1]
     assert r.residual < 1e-8
     assert s["nacelle_deg"] == 0.0 and s["altitude_ft"] == pytest.approx(8000.0)
     assert s["airspeed_kt"] == pytest.approx(170.0)
-    assert 5.0 <= s["power_shp"] <= POWER_LIMIT_SHP
+    assert 5.0 <= s["power_shp"] <= power_limit_shp
     # A cruise condition, within the engines' maximum continuous rating (the XV-15 cruised at
-    # 200 kt at 20,000 ft, SP-2000-4517, shared reference note).
+    # 200 kt at 20,000 ft, SP-2000-4517).
     assert s["power_fraction_of_mcp"] < 1.0
     assert -5.0 <= s["pitch_deg"] <= 10.0
     # The governor has switched to the airplane-mode rotor speed (TM-81244: 517 rpm).
-    assert s["rotor_rpm"] == pytest.approx(517.0, abs=1e-6)
+    rpm = float(trimmer.params.omega_airplane) / U.RPM
+    assert s["rotor_rpm"] == pytest.approx(rpm, abs=1e-6)
     # The wing carries the aircraft; the rotors only propel it.
     assert max(s["thrust_per_rotor_lb"]) < 0.2 * s["weight_lb"]
     # Energy: the shaft power covers the propulsive power of the rotors' forward force, with a
     # propulsive efficiency a proprotor reaches in cruise (0.7-0.95).
     fwd_lb = s["components"]["rotor_left"]["X_lb"] + s["components"]["rotor_right"]["X_lb"]
-    v_fps = s["true_airspeed_kt"] * 1.68781
     assert s["true_airspeed_kt"] > s["airspeed_kt"]  # 8,000 ft: TAS above CAS
-    eta = fwd_lb * v_fps / (550.0 * s["power_shp"])
+    eta = fwd_lb * U.LBF * s["true_airspeed_kt"] * U.KT / (s["power_shp"] * U.SHP)
     assert 0.7 < eta < 0.95, eta
 
 
@@ -345,7 +368,7 @@ def test_mode_table_names_every_mode(hover_linear):
 def test_hover_rigid_body_modes_are_named_and_the_heave_pole_matches_flight_data(hover_linear):
     """The hover rigid-body modes get physical names, and the heave subsidence is near the
     flight-identified one: TM-86009 Table 1 gives a_z/delta_PL = -0.108 e^(-0.005 s)/(s + 0.115)
-    and TM-89428 eq. 4.8 -0.0098 e^(-0.0074 s)/(s + 0.105) (shared reference note, V7), a pole at
+    and TM-89428 eq. 4.8 -0.0098 e^(-0.0074 s)/(s + 0.105) (project research notes, V7), a pole at
     -0.105 to -0.115 1/s. Blade-element momentum theory gives about -0.19 1/s for this rotor
     (Z_w = -rho A Omega R 2 a sigma lambda / (16 lambda + a sigma) / m, both rotors); the model
     has -0.16, so it is judged within 60 % of the flight value (a sign error or a factor of two

@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 from xv15gym.model import atmosphere as atm
+from xv15gym.model import units as U
 
-FT = 0.3048
-KT = 1852.0 / 3600.0
-SLUG_FT3 = 14.593903 / FT**3  # kg/m^3 per slug/ft^3
+FT, KT = U.FT, U.KT
 
 # U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562), Table I, tabulated at *geopotential*
 # altitude H: (H m, T K, p Pa, rho kg/m^3).
@@ -125,7 +124,7 @@ def test_isa_sea_level_speed_of_sound_and_8000_ft_density(isa_jit):
     np.testing.assert_allclose(isa_jit(0.0).speed_of_sound_mps, 340.294, rtol=1e-5)
     rho_8000ft = isa_jit(8000.0 * FT).density_kgm3
     np.testing.assert_allclose(rho_8000ft, 0.96287, rtol=1e-3)
-    np.testing.assert_allclose(rho_8000ft / SLUG_FT3, 0.0018683, rtol=1e-3)
+    np.testing.assert_allclose(rho_8000ft / U.SLUG_FT3, 0.0018683, rtol=1e-3)
 
 
 def test_isa_is_continuous_at_tropopause_and_clipped_at_limits(isa_jit):
@@ -147,10 +146,14 @@ def test_isa_temperature_offset_keeps_pressure_and_shifts_temperature(isa_jit):
         hot.density_kgm3, std.density_kgm3 * std.temperature_k / hot.temperature_k, rtol=1e-6
     )
     np.testing.assert_allclose(
-        hot.speed_of_sound_mps, np.sqrt(1.4 * 287.05287 * np.asarray(hot.temperature_k)), rtol=1e-6
+        hot.speed_of_sound_mps,
+        np.sqrt(atm.GAMMA_AIR * atm.R_AIR_JKGK * np.asarray(hot.temperature_k)),
+        rtol=1e-6,
     )
     cold = isa_jit(0.0, -15.0)
-    np.testing.assert_allclose(cold.density_kgm3, 101325.0 / (287.05287 * 273.15), rtol=1e-6)
+    np.testing.assert_allclose(
+        cold.density_kgm3, atm.P0_PA / (atm.R_AIR_JKGK * (atm.T0_K - 15.0)), rtol=1e-6
+    )
 
 
 def test_isa_broadcasts_and_vmaps(isa_jit):
@@ -219,7 +222,9 @@ def test_hot_day_lowers_cas_and_eas_at_same_tas(air_data_jit):
 def test_air_data_gradients_are_finite_in_hover(air_data_jit):
     grad = jax.jit(jax.grad(lambda v: air_data_jit(v, 500.0, 0.0)[0]))
     assert np.isfinite(grad(0.0))
-    np.testing.assert_allclose(grad(1.0), math.sqrt(atm.isa(500.0).density_kgm3 / 1.225), 1e-3)
+    np.testing.assert_allclose(
+        grad(1.0), math.sqrt(atm.isa(500.0).density_kgm3 / atm.RHO0_KGM3), 1e-3
+    )
 
 
 # --- Wind and discrete gust --------------------------------------------------------------------

@@ -7,9 +7,10 @@ its folder), and check that the message names the file, the section and the key.
 
 from __future__ import annotations
 
+import builtins
 import csv
-import math
 import re
+import shutil
 import tomllib
 from pathlib import Path
 
@@ -18,18 +19,23 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from xv15gym.model.params import DATA_DIR, DEFAULT_AIRCRAFT, SCHEMA, DataError, load_params
+from xv15gym.model import fcc as fccmod
+from xv15gym.model import params as paramsmod
+from xv15gym.model import trim_library as trimlibmod
+from xv15gym.model import units as U
+from xv15gym.model.params import (
+    DATA_DIR,
+    DEFAULT_AIRCRAFT,
+    SCHEMA,
+    DataError,
+    data_files,
+    load_params,
+)
 from xv15gym.model.tables import lookup
 
 META_KEYS = {"source", "estimate_basis", "notes"}
-DEG = math.pi / 180.0
-FT = 0.3048
-FT2 = FT * FT
-FT3 = FT2 * FT
-# Independent conversion constants (NIST SP 811, exact or to the digits shown).
-LB_KG = 0.45359237
-SLUGFT2_KGM2 = 14.593902937206 * FT2
-SHP_W = 745.69987158227
+DEG, FT2, FT3 = U.DEG, U.FT2, U.FT3
+RAW = tomllib.loads(DEFAULT_AIRCRAFT.read_text(encoding="utf-8"))  # the bundled file, its units
 
 
 # ----------------------------------------------------------------------------------------------
@@ -222,37 +228,136 @@ def test_bundled_file_and_schema_have_the_same_keys():
 
 
 # ----------------------------------------------------------------------------------------------
+# The data files the loader reads: data_files() and the fingerprints built on it
+# ----------------------------------------------------------------------------------------------
+def _opened_data_files(monkeypatch, path: Path) -> set[str]:
+    """Load ``path`` with every file opening recorded (``Path.open``, ``open``); the files under
+    its folder, relative to it."""
+    opened: set[str] = set()
+    path_open, builtin_open = Path.open, builtins.open
+
+    def recording_path_open(self, *args, **kwargs):
+        opened.add(str(Path(self).absolute()))
+        return path_open(self, *args, **kwargs)
+
+    def recording_open(file, *args, **kwargs):
+        if isinstance(file, str | Path):
+            opened.add(str(Path(file).absolute()))
+        return builtin_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", recording_path_open)
+    monkeypatch.setattr(builtins, "open", recording_open)
+    load_params(path)
+    monkeypatch.undo()
+    base = path.parent.absolute()
+    return {Path(f).relative_to(base).as_posix() for f in opened if Path(f).is_relative_to(base)}
+
+
+def test_data_files_are_exactly_the_files_the_loader_opens(monkeypatch):
+    names = data_files()
+    assert len(set(names)) == len(names) and names[0] == DEFAULT_AIRCRAFT.name
+    assert all((DATA_DIR / n).is_file() for n in names)
+    assert _opened_data_files(monkeypatch, DEFAULT_AIRCRAFT) == set(names)
+
+
+def test_data_files_follow_the_blade_files_the_aircraft_file_names(
+    monkeypatch, tmp_path, bundled_text
+):
+    (tmp_path / "gtrs").symlink_to(DATA_DIR / "gtrs", target_is_directory=True)
+    shutil.copytree(DATA_DIR / "rotor", tmp_path / "rotor")
+    twist = RAW["rotor"]["twist_file"]
+    shutil.copy(DATA_DIR / twist, tmp_path / "rotor" / "twist_copy.csv")
+    path = tmp_path / "xv15.toml"
+    path.write_text(
+        edit_key(bundled_text, "rotor", "twist_file", '"rotor/twist_copy.csv"'), encoding="utf-8"
+    )
+    names = data_files(path)
+    assert "rotor/twist_copy.csv" in names and twist not in names
+    assert _opened_data_files(monkeypatch, path) == set(names)
+
+
+def _append(f: Path) -> None:
+    f.write_bytes(f.read_bytes() + b"\n")
+
+
+def test_fingerprints_cover_the_files_the_loader_reads_and_no_other(tmp_path):
+    """Editing an unread reference CSV leaves the gain table's and the trim library's data
+    fingerprints as they are; editing any file the loader reads (or the FCC file, for the gain
+    table) changes them."""
+    d = tmp_path / "data"
+    shutil.copytree(DATA_DIR, d)
+    read = set(data_files())
+    assert set(trimlibmod.fingerprint_files(d)) == read
+    assert set(fccmod.fingerprint_files(d)) == read | {fccmod.FCC_FILE.name}
+    fcc0, trim0 = fccmod.data_fingerprint(d), trimlibmod.data_fingerprint(d)
+    assert (fcc0, trim0) == (fccmod.data_fingerprint(), trimlibmod.data_fingerprint())
+    unread = sorted(
+        f.relative_to(d).as_posix()
+        for f in [*d.glob("gtrs/*.csv"), *d.glob("rotor/*.csv")]
+        if f.relative_to(d).as_posix() not in read
+    )
+    assert {"gtrs/tail_constants.csv", "rotor/flow360_xv15_geometry_63pt.csv"} <= set(unread)
+    for name in unread:
+        _append(d / name)
+    assert fccmod.data_fingerprint(d) == fcc0 and trimlibmod.data_fingerprint(d) == trim0
+    for name in sorted(read):
+        before = fccmod.data_fingerprint(d), trimlibmod.data_fingerprint(d)
+        _append(d / name)
+        after = fccmod.data_fingerprint(d), trimlibmod.data_fingerprint(d)
+        assert after[0] != before[0] and after[1] != before[1], name
+    trim1 = trimlibmod.data_fingerprint(d)
+    fcc1 = fccmod.data_fingerprint(d)
+    _append(d / fccmod.FCC_FILE.name)
+    assert fccmod.data_fingerprint(d) != fcc1 and trimlibmod.data_fingerprint(d) == trim1
+
+
+def test_a_missing_data_file_is_named_by_the_fingerprint(tmp_path):
+    d = tmp_path / "data"
+    shutil.copytree(DATA_DIR, d)
+    (d / paramsmod.BLADE_STRUCTURE_FILE).unlink()
+    with pytest.raises(DataError, match="not found") as exc:
+        trimlibmod.data_fingerprint(d)
+    assert paramsmod.BLADE_STRUCTURE_FILE in str(exc.value)
+
+
+# ----------------------------------------------------------------------------------------------
 # SI conversion
 # ----------------------------------------------------------------------------------------------
 def test_si_conversion_spot_checks(params32):
-    p = params32
-    np.testing.assert_allclose(float(p.mass), 13000.0 * LB_KG, rtol=1e-6)  # 5896.70 kg
-    np.testing.assert_allclose(float(p.rotor.radius), 12.5 * FT, rtol=1e-7)  # 3.81 m
+    """Values of the bundled file, in its units, come out in SI."""
+    p, m = params32, RAW["mass"]
+    # Weight in lbf is mass in lb: 1 lbf = 1 lb x standard gravity.
+    np.testing.assert_allclose(float(p.mass), m["gross_weight_lb"] * U.LB, rtol=1e-6)
+    np.testing.assert_allclose(float(p.rotor.radius), RAW["rotor"]["radius_ft"] * U.FT, rtol=1e-7)
     inertia = np.asarray(p.inertia_ref, dtype=np.float64)
-    np.testing.assert_allclose(inertia[0, 0], 52795.0 * SLUGFT2_KGM2, rtol=1e-6)  # 71,580 kg m^2
-    np.testing.assert_allclose(inertia[1, 1], 21360.0 * SLUGFT2_KGM2, rtol=1e-6)
-    np.testing.assert_allclose(inertia[2, 2], 66335.0 * SLUGFT2_KGM2, rtol=1e-6)
+    np.testing.assert_allclose(inertia[0, 0], m["ixx_slugft2"] * U.SLUGFT2, rtol=1e-6)
+    np.testing.assert_allclose(inertia[1, 1], m["iyy_slugft2"] * U.SLUGFT2, rtol=1e-6)
+    np.testing.assert_allclose(inertia[2, 2], m["izz_slugft2"] * U.SLUGFT2, rtol=1e-6)
     # Product of inertia enters the tensor with a minus sign (I = [[Ixx, 0, -Ixz], ...]).
-    np.testing.assert_allclose(inertia[0, 2], -1234.0 * SLUGFT2_KGM2, rtol=1e-6)
+    np.testing.assert_allclose(inertia[0, 2], -m["ixz_slugft2"] * U.SLUGFT2, rtol=1e-6)
     np.testing.assert_allclose(inertia, inertia.T, rtol=0, atol=0)
-    # Structure frame: x forward (-FS), z down (-WL).
+    # Structure frame: x forward (-FS), y right (+BL), z down (-WL).
     np.testing.assert_allclose(
-        np.asarray(p.cg_ref), [-301.2 * 0.0254, 0.0, -81.65 * 0.0254], rtol=1e-6
+        np.asarray(p.cg_ref),
+        np.array([-m["cg_fs_in"], m["cg_bl_in"], -m["cg_wl_in"]]) * U.IN,
+        rtol=1e-6,
     )
-    np.testing.assert_allclose(float(p.omega_helicopter), 589.0 * 2 * math.pi / 60, rtol=1e-7)
-    np.testing.assert_allclose(float(p.power_max), 1802.0 * SHP_W, rtol=1e-6)
-    np.testing.assert_allclose(float(p.wing_area), 181.0 * FT2, rtol=1e-6)
-    np.testing.assert_allclose(float(p.rotor.precone), 2.5 * DEG, rtol=1e-6)
-    assert p.rotor.n_blades == 3 and p.n_engines == 2
+    rpm = RAW["drivetrain"]["rpm_helicopter"]
+    np.testing.assert_allclose(float(p.omega_helicopter), rpm * U.RPM, rtol=1e-7)
+    power = RAW["engine"]["contingency_power_shp"]
+    np.testing.assert_allclose(float(p.power_max), power * U.SHP, rtol=1e-6)
+    np.testing.assert_allclose(float(p.wing_area), RAW["wing"]["area_ft2"] * FT2, rtol=1e-6)
+    np.testing.assert_allclose(float(p.rotor.precone), RAW["rotor"]["precone_deg"] * DEG, rtol=1e-6)
+    assert p.rotor.n_blades == RAW["rotor"]["blade_count"] and p.n_engines == 2
 
 
 def test_rotor_stations_span_the_blade(params32):
     r = np.asarray(params32.rotor.r, np.float64)
     dr = np.asarray(params32.rotor.dr, np.float64)
     assert r.shape == (10,)
-    np.testing.assert_allclose(dr.sum(), 1.0 - 0.0875, rtol=1e-6)
+    np.testing.assert_allclose(dr.sum(), 1.0 - RAW["rotor"]["root_cutout_r_R"], rtol=1e-6)
     # 14 in basic chord, printed as 1.16667 ft in the chord CSV.
-    np.testing.assert_allclose(np.asarray(params32.rotor.chord)[-1], 14.0 * 0.0254, rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(params32.rotor.chord)[-1], 14.0 * U.IN, rtol=1e-5)
     twist = np.interp(0.75, r, np.asarray(params32.rotor.twist, np.float64))
     assert abs(twist) < 0.05 * DEG  # TWISTA is zero at 0.75R
 
@@ -402,7 +507,6 @@ def test_float32_lookup_is_close_to_float64(params32, p64):
 # coordinates (SI) of a row (a coordinate the part does not read is set anywhere in range), the
 # channel, the factor from the printed unit to SI and the merged table.
 _FLAP = {"0/0": 0.0, "20/12.5": 20.0, "40/25": 40.0, "75/47": 75.0}
-_KT = 1852.0 / 3600.0
 
 
 def _deg(*v):
@@ -459,7 +563,7 @@ _MERGED_CELLS = [
         "rotor_wake_at_tail.csv",
         "2-I(b)",
         lambda r: r["speed_kt"].strip()[:1].isdigit(),  # not the "> 140" band
-        lambda r: _deg(15.0, r["alpha_deg"]) + (float(r["speed_kt"]) * _KT,),
+        lambda r: _deg(15.0, r["alpha_deg"]) + (float(r["speed_kt"]) * U.KT,),
         0,
         1.0,
         "t_tail_flow",
@@ -468,7 +572,7 @@ _MERGED_CELLS = [
         "controls.csv",
         "8a-V",
         lambda r: r["rigging"] == "present (low rate)",
-        lambda r: _deg(r["mast_angle_deg"]) + (100.0 * _KT,),
+        lambda r: _deg(r["mast_angle_deg"]) + (100.0 * U.KT,),
         5,
         DEG,
         "t_mast_schedule",

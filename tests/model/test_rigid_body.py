@@ -15,20 +15,22 @@ the model's inertia for 10 s: angular momentum in inertial axes and rotational e
 from __future__ import annotations
 
 import math
+import tomllib
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from xv15gym.model import units as U
 from xv15gym.model.aircraft import derivatives, mass_properties
 from xv15gym.model.frames import dcm_ned_from_body, quat_derivative, quat_from_euler
 from xv15gym.model.integrate import rk4
+from xv15gym.model.params import DEFAULT_AIRCRAFT
 from xv15gym.model.pytree import replace
 from xv15gym.model.types import calm_environment
 
-G0 = 9.80665
-IN = 0.0254
+G0, IN = U.G0, U.IN
 VACUUM_DT_K = 1e8  # ISA temperature offset that makes the air ~1e-7 as dense as at sea level
 CEILING_M = 20000.0
 
@@ -164,14 +166,20 @@ def test_cg_moves_forward_and_down_on_conversion(params32):
     assert d[0] == pytest.approx(3.13, abs=0.1)
     assert d[2] == pytest.approx(8.50, abs=0.1)
     assert abs(d[1]) < 1e-6
-    # In between, the CG moves on a circle: the pylon CG rotates rigidly about the pivot
-    # (FS 300, WL 100), 19.8 in from it (FS 291.7, WL 118), and carries 4200/13000 of the mass.
+    # In between, the CG moves on a circle: the pylon CG rotates rigidly about the pivot, at the
+    # distance the data file gives (19.8 in), and carries the pylons' share of the mass.
     p = params32
+    raw = tomllib.loads(DEFAULT_AIRCRAFT.read_text(encoding="utf-8"))
+    hub, m = raw["hub"], raw["mass"]
     ratio = float(p.pylon_mass) / float(p.mass)
+    assert ratio == pytest.approx(m["pylon_weight_lb"] / m["gross_weight_lb"], rel=1e-6)
     arm = np.asarray(p.pylon_cg_ref, np.float64) - np.asarray(p.pivot, np.float64)
     arm[1] = 0.0
     assert np.linalg.norm(arm) / IN == pytest.approx(
-        math.hypot(300.0 - 291.7, 118.0 - 100.0), rel=1e-5
+        math.hypot(
+            hub["pivot_fs_in"] - m["pylon_cg_fs_in"], m["pylon_cg_wl_in"] - hub["pivot_wl_in"]
+        ),
+        rel=1e-5,
     )
     centre = np.asarray(p.cg_ref, np.float64) - ratio * arm
     for a in np.linspace(0.0, 95.0, 7):

@@ -18,15 +18,15 @@ import numpy as np
 import pytest
 
 from xv15gym.model import atmosphere as atm
+from xv15gym.model import units as U
 from xv15gym.model.aircraft import derivatives
 from xv15gym.model.integrate import SimConfig
 from xv15gym.model.rotor import RotorInput, RotorState, blade_azimuths, rotor_derivatives
 from xv15gym.model.types import calm_environment
 
-FT = 0.3048
-RHO0 = 1.225  # kg/m^3, ISA sea level
-A0 = 340.294  # m/s, ISA sea level
-V_TIP = 768.0 * FT  # m/s (OARF Run 14)
+RHO0 = atm.RHO0_KGM3  # ISA sea level
+A0 = atm.A0_MPS
+V_TIP = 768.0 * U.FT  # m/s (OARF Run 14)
 N_AVERAGE = 12
 
 # theta75 deg -> (CT, CP, FM), TM-86833 Table 3, Run 14.
@@ -35,22 +35,12 @@ OARF_RUN14 = {
     5.0: (0.008148, 0.000703, 0.7398),
     9.0: (0.011985, 0.001242, 0.7470),
 }
-# What the model gives (measured with this test, float32, 10 radial stations), for the xfail notes.
-# Its thrust lags the test by about 4-5 deg of collective (the OARF CT of 0.004732, 0.008148 and
-# 0.011985 need theta75 5.9, 9.3 and 13.4 deg), and at those thrusts its power is 9-15 % low.
-# An independent annular BEMT on the same blade data (TWISTA twist, CR-2017 Table A-1 chord, the
-# tabulated Flow360 polars with Prandtl-Glauert, Prandtl tip loss) misses the same way: it needs
-# theta75 4.9, 8.5 and 12.1 deg and is 13-16 % low in power. So does a full-rotor CFD of the
-# blade geometry: Flow360's detached-eddy simulation at Mtip 0.69 (values read off the plot data
-# of Flow360Documentation, docs/source/examples/figures_BET_Tutorial/xv15_BETDisk_CT_FOM_hover.svg,
-# to about 1 %) gives CT 0.00450 / 0.00898 / 0.01194 at theta75 5 / 10 / 13 deg, i.e. 4.0-4.8 deg
-# more collective than OARF for the same thrust; its blade-element disc gives CT 0.0082 and
-# FM 0.84 at 10 deg, where the DES gives FM 0.77 (a BET overestimates hover FM as this model
-# does). The WADC whirl-stand test (CR-114626, CR-2017-219486 Table A-3) agrees with OARF to about
-# 1 deg, and TM-86833 quotes its collective (from actuator position) to +-1 deg. The gap lies
-# between the blade geometry's pitch reference and the tests' collective, not in this model's
-# equations; CR-177436 sec. 7.1 (not read) discusses collective differences between the tests.
-# Nothing is tuned to these held-out data.
+# What the model gives (this test, float32, 10 radial stations), for the xfail notes. Its thrust
+# lags the test by about 4-5 deg of collective, and at equal thrust its power is 9-15 % low. An
+# independent annular BEMT on the same blade data and a full-rotor CFD of the blade geometry
+# (Flow360 DES, Flow360Documentation BET tutorial) miss the same way, while the WADC whirl-stand
+# test (CR-114626) agrees with OARF: the gap lies between the blade geometry's pitch reference
+# and the tests' collective, not in this model's equations. Nothing is tuned to these data.
 MEASURED = {
     1.0: "CT 0.000633, CP 0.000112, FM 0.100",
     5.0: "CT 0.003878, CP 0.000265, FM 0.645",

@@ -38,10 +38,11 @@ import numpy as np
 from jax.typing import ArrayLike, DTypeLike
 
 from xv15gym.model import rng
+from xv15gym.model import units as U
 
 # --- ISA defining constants: ISO 2533:1975 / U.S. Standard Atmosphere 1976, Part 1.
 R_AIR_JKGK = 287.05287  # specific gas constant of dry air, J/(kg K)
-G0_MPS2 = 9.80665  # standard gravity, m/s^2
+G0_MPS2 = U.G0  # standard gravity, m/s^2
 GAMMA_AIR = 1.4  # ratio of specific heats, -
 T0_K = 288.15  # sea-level temperature, K
 P0_PA = 101325.0  # sea-level pressure, Pa
@@ -57,10 +58,6 @@ A0_MPS = math.sqrt(GAMMA_AIR * R_AIR_JKGK * T0_K)  # 340.294 m/s
 T_TROPOPAUSE_K = T0_K + LAPSE_KPM * H_TROPOPAUSE_M  # 216.65 K
 _TROPO_EXPONENT = -G0_MPS2 / (LAPSE_KPM * R_AIR_JKGK)  # 5.25588, -
 P_TROPOPAUSE_PA = P0_PA * (T_TROPOPAUSE_K / T0_K) ** _TROPO_EXPONENT  # 22632.06 Pa
-
-# --- Unit conversions (exact by definition).
-_FT_M = 0.3048
-_KT_MPS = 1852.0 / 3600.0
 
 # --- Dryden turbulence data, MIL-F-8785C sec. 3.7 (repeated in MIL-HDBK-1797 App. A).
 _L_HIGH_FT = 1750.0  # medium/high-altitude scale length L_u = L_v = L_w, ft
@@ -276,7 +273,7 @@ def dryden_scales(altitude_m: ArrayLike, w20_mps: ArrayLike) -> tuple[jax.Array,
         shape ``(3,)``, in m/s and m.
     """
     dtype = _float_dtype(altitude_m, w20_mps)
-    h_ft = jnp.maximum(jnp.asarray(altitude_m, dtype) / _FT_M, _H_FLOOR_FT)
+    h_ft = jnp.maximum(jnp.asarray(altitude_m, dtype) / U.FT, _H_FLOOR_FT)
     w20 = jnp.maximum(jnp.asarray(w20_mps, dtype), 0.0)
 
     h_low = jnp.minimum(h_ft, _H_LOW_FT)
@@ -288,11 +285,11 @@ def dryden_scales(altitude_m: ArrayLike, w20_mps: ArrayLike) -> tuple[jax.Array,
     altitude_table_ft = jnp.asarray(_POE_ALTITUDE_FT, dtype)
     sigma_levels = jnp.stack(
         [
-            _interp(h_ft, altitude_table_ft, jnp.asarray(row * _FT_M, dtype))
+            _interp(h_ft, altitude_table_ft, jnp.asarray(row * U.FT, dtype))
             for row in _POE_SIGMA_FTPS
         ]
     )
-    w20_levels = jnp.asarray(_W20_LEVELS_KT * _KT_MPS, dtype)
+    w20_levels = jnp.asarray(_W20_LEVELS_KT * U.KT, dtype)
     sigma_high = jnp.where(
         w20 <= w20_levels[-1],
         _interp(
@@ -304,8 +301,8 @@ def dryden_scales(altitude_m: ArrayLike, w20_mps: ArrayLike) -> tuple[jax.Array,
     )
 
     blend = jnp.clip((h_ft - _H_LOW_FT) / (_H_HIGH_FT - _H_LOW_FT), 0.0, 1.0)
-    length_u = _FT_M * (length_u_low_ft + blend * (_L_HIGH_FT - length_u_low_ft))
-    length_w = _FT_M * (h_low + blend * (_L_HIGH_FT - h_low))
+    length_u = U.FT * (length_u_low_ft + blend * (_L_HIGH_FT - length_u_low_ft))
+    length_w = U.FT * (h_low + blend * (_L_HIGH_FT - h_low))
     sigma_u = sigma_u_low + blend * (sigma_high - sigma_u_low)
     sigma_w = sigma_w_low + blend * (sigma_high - sigma_w_low)
     return (
@@ -316,9 +313,8 @@ def dryden_scales(altitude_m: ArrayLike, w20_mps: ArrayLike) -> tuple[jax.Array,
 
 def _interp(x: jax.Array, xp: jax.Array, fp: jax.Array) -> jax.Array:
     """``jnp.interp(x, xp, fp)`` for a short table, the same arithmetic with the interval found
-    by comparing against every breakpoint: ``jnp.interp``'s binary search is a loop of about
-    20 kernel launches on the CPU, a comparison of a few points is one (the Dryden scales are
-    looked up once per env step)."""
+    by comparing against every breakpoint, which for a few points is cheaper than a binary
+    search (the Dryden scales are looked up once per env step)."""
     i = jnp.clip(jnp.searchsorted(xp, x, side="right", method="compare_all"), 1, xp.shape[0] - 1)
     df = fp[i] - fp[i - 1]
     dx = xp[i] - xp[i - 1]

@@ -5,10 +5,10 @@ jitted ``integrate.step``, before the physics substeps; its outputs are held ove
 (zero-order hold, half a frame of effective delay, which the gain design models). It reads the
 sensor states (``State.sensors``: lagged attitudes, rates, accelerations, CAS) and the nacelle
 angle, and writes stick-equivalent commands that enter the GTRS mechanical mixer upstream, as the
-XV-15's series SCAS actuators do (control_design.md section 4): the pitch channel therefore acts
-through longitudinal cyclic and elevator, roll through differential collective and flaperons,
-yaw through differential cyclic and rudder, each blended through conversion by the mixer's own
-nacelle-phased gearing.
+XV-15's series SCAS actuators do (docs/control_design.md, "FCC structure"): the pitch channel
+therefore acts through longitudinal cyclic and elevator, roll through differential collective and
+flaperons, yaw through differential cyclic and rudder, each blended through conversion by the
+mixer's own nacelle-phased gearing.
 
 Axes are ordered (pitch, roll, yaw) = (longitudinal stick, lateral stick, pedals) throughout.
 
@@ -49,7 +49,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from xv15gym.model import units as U
-from xv15gym.model.params import DATA_DIR, DataError, files_fingerprint, load_toml
+from xv15gym.model.params import (
+    DATA_DIR,
+    DEFAULT_AIRCRAFT,
+    DataError,
+    data_files,
+    files_fingerprint,
+    load_toml,
+)
 from xv15gym.model.pytree import pytree_dataclass
 from xv15gym.model.signals import SENSORS
 from xv15gym.model.tables import Table, lookup, make_table
@@ -110,10 +117,6 @@ FCC_SCHEMA: dict[str, dict[str, Any]] = {
     "pilot": {"stick_deadband": 1.0},
     "nacelle": {"detents_deg": (list, U.DEG)},
 }
-
-# Files whose content the gain table depends on (data side; the design code is checked by the
-# tests and by ``xv15 design --check``).
-_FINGERPRINT_GLOBS = ("xv15.toml", "fcc.toml", "gtrs/*.csv", "rotor/*.csv")
 
 
 @pytree_dataclass
@@ -180,9 +183,16 @@ class FCCOutputs(NamedTuple):
 # ----------------------------------------------------------------------------------------------
 # Loading
 # ----------------------------------------------------------------------------------------------
+def fingerprint_files(data_dir: Path = DATA_DIR) -> tuple[str, ...]:
+    """The data files the gain table depends on, relative to ``data_dir``: those the aircraft
+    loader reads (``params.data_files``) and the FCC file (the design code is checked by the
+    tests and by ``xv15 design --check``)."""
+    return (*data_files(Path(data_dir) / DEFAULT_AIRCRAFT.name), FCC_FILE.name)
+
+
 def data_fingerprint(data_dir: Path = DATA_DIR) -> str:
     """SHA-256 over the data files the gain design depends on (names and contents)."""
-    return files_fingerprint(data_dir, _FINGERPRINT_GLOBS)
+    return files_fingerprint(data_dir, fingerprint_files(data_dir))
 
 
 def read_gain_table(path: Path = GAINS_FILE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

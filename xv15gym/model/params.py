@@ -6,7 +6,8 @@ solidity, Lock number, stations relative to the reference CG, section polar fits
 tables) is computed here and never stored in a data file. Nothing is read at import time.
 
 Axes of GTRS tables are converted to SI as well (angles in rad, speeds in m/s), so the model looks
-tables up with SI arguments.
+tables up with SI arguments. :func:`data_files` lists every file the loader reads (what the
+generated gain table and trim library fingerprint).
 """
 
 from __future__ import annotations
@@ -28,6 +29,20 @@ from xv15gym.model.tables import Table, make_merged_table, make_table
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_AIRCRAFT = DATA_DIR / "xv15.toml"
+# The tables the loader reads, relative to the aircraft file's folder: the GTRS tables by role,
+# the blade mass distribution, and the blade twist, chord and polar files that the aircraft file
+# names under these [rotor] keys. :func:`data_files` lists them all; the other CSVs in gtrs/ and
+# rotor/ are reference data that nothing reads.
+GTRS_FILES = {
+    "wing_pylon": "gtrs/wing_pylon.csv",
+    "horizontal_tail": "gtrs/horizontal_tail.csv",
+    "rotor_wake_at_tail": "gtrs/rotor_wake_at_tail.csv",
+    "vertical_tail": "gtrs/vertical_tail.csv",
+    "fuselage": "gtrs/fuselage.csv",
+    "controls": "gtrs/controls.csv",
+}
+BLADE_STRUCTURE_FILE = "rotor/xv15_metal_blade_structure.csv"
+ROTOR_FILE_KEYS = ("twist_file", "chord_file", "polar_file")
 
 Array = jnp.ndarray
 
@@ -233,13 +248,40 @@ def _check_toml(
     return out
 
 
-def files_fingerprint(data_dir: Path, globs: Sequence[str]) -> str:
-    """SHA-256 over the files matching ``globs`` under ``data_dir`` (relative names and
-    contents, in sorted order per pattern): what a generated artefact (the gain table, the trim
-    library) records of the data it was made from."""
+def data_files(path: str | Path | None = None) -> tuple[str, ...]:
+    """The files :func:`load_params` reads for the aircraft file ``path`` (default: the bundled
+    one), relative to its folder: the aircraft file itself, the GTRS tables, the blade files its
+    [rotor] section names and the blade mass distribution.
+
+    Raises:
+        DataError: when the aircraft file is missing or malformed, or a [rotor] file key is not
+            a string.
+    """
+    path = Path(path) if path is not None else DEFAULT_AIRCRAFT
+    rotor = read_toml(path, "aircraft data file").get("rotor", {})
+    blade = []
+    for key in ROTOR_FILE_KEYS:
+        name = rotor.get(key) if isinstance(rotor, dict) else None
+        if not isinstance(name, str):
+            raise DataError(f"{path}: [rotor] {key} must be a string, got {name!r}")
+        blade.append(name)
+    return (path.name, *GTRS_FILES.values(), *blade, BLADE_STRUCTURE_FILE)
+
+
+def files_fingerprint(data_dir: Path, names: Sequence[str]) -> str:
+    """SHA-256 over the files ``names`` under ``data_dir`` (relative names and contents, in the
+    given order; a name may be a glob pattern, its matches taken in sorted order): what a
+    generated artefact (the gain table, the trim library) records of the data it was made from.
+
+    Raises:
+        DataError: when a name matches no file.
+    """
     h = hashlib.sha256()
-    for pattern in globs:
-        for f in sorted(Path(data_dir).glob(pattern)):
+    for pattern in names:
+        files = sorted(Path(data_dir).glob(pattern))
+        if not files:
+            raise DataError(f"{Path(data_dir) / pattern}: data file not found")
+        for f in files:
             h.update(f.relative_to(data_dir).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()
@@ -618,7 +660,7 @@ def _rotor_params(path: Path, r: dict[str, Any], n_stations: int, dtype) -> Roto
     chord = np.interp(rs, ch_r, ch_v)
     f = [np.interp(rs, sec_r, fits[:, k]) for k in range(6)]
     # Blade mass moments from the TP-2004-212262 mass distribution (blade_structure CSV).
-    ms = _read_csv(base / "rotor" / "xv15_metal_blade_structure.csv")
+    ms = _read_csv(base / BLADE_STRUCTURE_FILE)
     mr = np.array([_num(base, "r_ft", x["r_ft"]) for x in ms]) * U.FT
     mm = np.array([_num(base, "mass", x["mass_slug_per_ft"]) for x in ms]) * U.SLUG / U.FT
     s_b = float(np.trapezoid(mm * mr, mr))
@@ -653,10 +695,11 @@ def _rotor_params(path: Path, r: dict[str, Any], n_stations: int, dtype) -> Roto
     )
 
 
-def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
+def _gtrs_tables(base: Path, rigging: str, dtype) -> dict[str, Any]:
+    """The GTRS tables (:data:`GTRS_FILES`, relative to ``base``, the aircraft file's folder)."""
     D, KT = U.DEG, U.KT
     t: dict[str, Table] = {}
-    p = gtrs / "wing_pylon.csv"
+    p = base / GTRS_FILES["wing_pylon"]
     wp = _read_csv(p)
 
     # Wing-pylon CL and CD over alpha x mast x flap (M < 0.2 columns). Main tables 4-I/4-II (CL)
@@ -741,7 +784,7 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
     t["t_pylon_kplat"] = _table(bps, v, [D], dtype)
 
     # Horizontal tail.
-    p = gtrs / "horizontal_tail.csv"
+    p = base / GTRS_FILES["horizontal_tail"]
     ht = _read_csv(p)
     bps, v = _grid(p, ht, "5-I", [("alpha_deg", _one), ("elevator_deg", _one)])
     t["t_ht"], _ = make_merged_table(
@@ -757,7 +800,7 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
     t["ht_q_conv_mast0"] = jnp.asarray(float(bps[1][0]) * D, dtype=dtype)
 
     # Rotor wake at the tail, 2-I(a..c) at mast 0/15/30 and 2-I(d) = 0 at mast 60/90.
-    p = gtrs / "rotor_wake_at_tail.csv"
+    p = base / GTRS_FILES["rotor_wake_at_tail"]
     rw = _read_csv(p)
     layers = []
     for tab in ("2-I(a)", "2-I(b)", "2-I(c)"):
@@ -770,7 +813,7 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
     t["t_tail_flow"], _ = make_merged_table([wake, ht_q, ht_q_conv], dtype=dtype)
 
     # Vertical tail.
-    p = gtrs / "vertical_tail.csv"
+    p = base / GTRS_FILES["vertical_tail"]
     vt = _read_csv(p)
     bps, v = _grid(p, vt, "6-I", [("beta_deg", _one), ("rudder_deg", _one)])
     t["t_vt"], _ = make_merged_table(
@@ -790,7 +833,7 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
     # Fuselage: alpha tables over +/-180 using the paired-alpha column (lift changes sign beyond
     # |alpha| = 90, CR-166536 Table 3-I footnote), beta tables by |beta| with sign applied by the
     # model.
-    p = gtrs / "fuselage.csv"
+    p = base / GTRS_FILES["fuselage"]
     fu = _read_csv(p)
     a_tabs = []
     for tab, lift in (("3-I", True), ("3-III", False), ("3-V", False)):
@@ -825,7 +868,7 @@ def _gtrs_tables(gtrs: Path, rigging: str, dtype) -> dict[str, Any]:
     t["t_fus_beta"] = _table([b_all], fb, [D], dtype)
 
     # Controls.
-    p = gtrs / "controls.csv"
+    p = base / GTRS_FILES["controls"]
     co = _read_csv(p)
     gear_cols = []
     for tab, q, unit in (
@@ -943,7 +986,7 @@ def load_params(
         raise DataError(f"{path}: [engine] count: the model has two engines, got {en['count']}")
     if not 90.0 * U.DEG <= ac["nacelle_max_deg"] <= 100.0 * U.DEG:
         raise DataError(f"{path}: [actuators] nacelle_max_deg must lie in 90..100 deg")
-    tables = _gtrs_tables(path.parent / "gtrs", c["rigging"], dtype)
+    tables = _gtrs_tables(path.parent, c["rigging"], dtype)
     rotor = _rotor_params(path, rt, n_radial, dtype)
     return Params(
         mass=f(mass),

@@ -25,14 +25,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from xv15gym.model.initial import TRIM_CONDITION, TRIM_UNKNOWNS, from_trim
-from xv15gym.model.params import DATA_DIR, DataError, Params, files_fingerprint
+from xv15gym.model.params import (
+    DATA_DIR,
+    DEFAULT_AIRCRAFT,
+    DataError,
+    Params,
+    data_files,
+    files_fingerprint,
+)
 from xv15gym.model.pytree import replace
 from xv15gym.model.types import Controls, State
 
 LIBRARY_FILE = DATA_DIR / "trim_library.json"
 PROVENANCE_FILE = DATA_DIR / "trim_library.provenance.json"
-# The data files the trims depend on (the FCC's files do not enter a trim).
-FINGERPRINT_GLOBS = ("xv15.toml", "gtrs/*.csv", "rotor/*.csv")
 FORMAT = "xv15gym trim library 1"
 # The condition of an entry in the units of the literature (kt, deg, ft, lb), as listed.
 CONDITION_KEYS = (
@@ -45,6 +50,17 @@ CONDITION_KEYS = (
     "turn_rate_deg_s",
     "gear",
 )
+
+
+def fingerprint_files(data_dir: Path = DATA_DIR) -> tuple[str, ...]:
+    """The data files the trims depend on, relative to ``data_dir``: those the aircraft loader
+    reads (``params.data_files``; the FCC's files do not enter a trim)."""
+    return data_files(Path(data_dir) / DEFAULT_AIRCRAFT.name)
+
+
+def data_fingerprint(data_dir: Path = DATA_DIR) -> str:
+    """SHA-256 over the data files the trims depend on (names and contents)."""
+    return files_fingerprint(data_dir, fingerprint_files(data_dir))
 
 
 @dataclass(frozen=True)
@@ -241,7 +257,7 @@ def check_provenance(
             f"{path}: the trim library does not match its provenance record {provenance_path} "
             "(edited by hand?); regenerate it with `xv15 trim --library`"
         )
-    if files_fingerprint(data_dir, FINGERPRINT_GLOBS) != want_data:
+    if data_fingerprint(data_dir) != want_data:
         raise DataError(
             f"{path}: the trim library is stale: the aircraft data files changed since it was "
             "trimmed; regenerate it with `xv15 trim --library`"
