@@ -2,12 +2,16 @@
 
 import csv
 import json
+import math
+import re
 
 import numpy as np
 import pytest
 
 from xv15gym import demo
 from xv15gym.cli import main as cli_main
+from xv15gym.model import units as U
+from xv15gym.model.params import DataError
 
 REQUIRED = [
     "time_s",
@@ -22,6 +26,68 @@ REQUIRED = [
     "long_stick_in",
     "scas_on",
 ]
+
+
+def _edited_pilot_file(tmp_path, old, new):
+    text = demo.DEMO_PILOT_FILE.read_text()
+    assert text.count(old) == 1, old
+    path = tmp_path / "demo_pilot.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_demo_pilot_file_loads_in_si():
+    g = demo.load_demo_pilot()
+    assert g.mission.hover_height == pytest.approx(60.0 * U.FT)
+    assert g.mission.cruise_cas == pytest.approx(180.0 * U.KT)
+    assert g.conversion.conversion_detent == math.radians(60.0)
+    assert g.pitch.theta_min_converted == math.radians(-6.0)
+    assert demo.Mission() == demo.Mission() and hash(demo.Mission()) == hash(demo.Mission())
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("hover_time_s = 12.0\n", "", r"\[mission\] missing key\(s\) \['hover_time_s'\]"),
+        (
+            "hover_time_s = 12.0\n",
+            "hover_time_s = 12.0\nhover_tme_s = 12.0\n",
+            r"\[mission\] unknown key\(s\) \['hover_tme_s'\]",
+        ),
+        ("bank_max_deg = 30.0\n", "bank_max_deg = nan\n", r"\[bank\] bank_max_deg is not finite"),
+        (
+            "pitch_gain_per_rad = 1.8\n",
+            "pitch_gain_per_rad = inf\n",
+            r"\[sas_pilot\] pitch_gain_per_rad is not finite",
+        ),
+    ],
+)
+def test_demo_pilot_loader_refuses_missing_unknown_and_non_finite_keys(tmp_path, old, new, message):
+    path = _edited_pilot_file(tmp_path, old, new)
+    with pytest.raises(DataError, match=message) as err:
+        demo.load_demo_pilot(path)
+    assert str(path) in str(err.value)
+
+
+def test_pilot_detents_must_be_the_fccs():
+    from dataclasses import replace
+
+    from xv15gym.model.fcc import load_fcc
+
+    fp, env = load_fcc(), demo.load_envelope()
+    demo._pilot_constants(fp, env, demo.Mission())  # the bundled files agree
+    g = demo.load_demo_pilot()
+    bad = replace(g, conversion=replace(g.conversion, conversion_detent=math.radians(50.0)))
+    with pytest.raises(DataError, match=r"conversion_detent_deg = 50 is not one of the FCC's"):
+        demo._pilot_constants(fp, env, demo.Mission(pilot=bad))
+
+
+def test_phase_members_name_the_summary_labels():
+    squash = lambda s: re.sub(r"[^a-z0-9]", "", s.lower())  # noqa: E731
+    assert list(demo.Phase) == list(range(len(demo.Phase)))
+    for p in demo.Phase:
+        assert squash(p.name) == squash(p.label), p
+    assert demo.PHASES == tuple(p.label for p in demo.Phase)
 
 
 def test_stick_activity_counts_reversals():
@@ -106,4 +172,6 @@ def test_demo_summary_lists_the_detent_history(flown, capsys):
     seq = [h["nacelle_deg"] for h in s["nacelle_history"]]
     assert seq == [90, 60, 0, 60, 90]
     assert s["landed"] and s["completed"]
+    # Every phase flown, in order, under the enum's labels.
+    assert s["phases_reached"] == [p.label for p in demo.Phase]
     json.dumps(s)  # serialisable

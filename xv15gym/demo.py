@@ -9,10 +9,10 @@ pilot loops:
 
 - guidance: altitude, speed and heading targets per phase; on the way home the speed target
   follows the distance to the start (constant-deceleration profile) and the heading points home;
-- helicopter technique (nacelle 60 deg and up): thrust lever on climb rate, pitch attitude on
-  speed; airplane technique (nacelle 0): pitch attitude on climb rate, thrust lever on speed;
-  blended by the nacelle angle in between, with one shared integrator per control so the blend
-  is bumpless;
+- helicopter technique (nacelle at the conversion detent and up): thrust lever on climb rate,
+  pitch attitude on speed; airplane technique (nacelle 0): pitch attitude on climb rate, thrust
+  lever on speed; blended by the nacelle angle in between, with one shared integrator per
+  control so the blend is bumpless;
 - lateral: coordinated turns (bank from the commanded turn rate) at speed; heading by pedals and
   lateral velocity by bank near hover;
 - inner loops: with the SCAS on the pilot moves the stick in proportion to the attitude error
@@ -20,12 +20,17 @@ pilot loops:
   rate damping (more and larger corrections, which the flight reports);
 - nacelle switch pressed at corridor speeds (``envelope.toml``): forward when the airspeed
   reaches the next detent's minimum, back when it falls below the next detent's maximum.
+
+Every target, threshold, gain and limit of the pilot and its mission is in ``demo_pilot.toml``
+with its basis (:func:`load_demo_pilot`, strict, converted to SI once); the phases are the
+:class:`Phase` enum.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+import enum
+import typing
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +43,7 @@ from xv15gym.model.fcc import FCCParams, fcc_initial
 from xv15gym.model.frames import dcm_ned_from_body
 from xv15gym.model.initial import on_ground
 from xv15gym.model.integrate import SimConfig, step
-from xv15gym.model.params import DATA_DIR, Params, load_toml
+from xv15gym.model.params import DATA_DIR, DataError, Params, load_toml
 from xv15gym.model.pytree import pytree_dataclass, replace
 from xv15gym.model.signals import SENSORS
 from xv15gym.model.types import Controls, Environment, State
@@ -63,20 +68,38 @@ _ENVELOPE_SCHEMA: dict[str, dict[str, Any]] = {
     },
 }
 
-PHASES = (
-    "take-off and hover",
-    "accelerate (helicopter)",
-    "convert to 60 deg",
-    "convert to airplane",
-    "cruise out",
-    "turn back",
-    "return (airplane)",
-    "reconvert to 60 deg",
-    "reconvert to helicopter",
-    "hover over the start",
-    "descend and land",
-    "landed",
-)
+DEMO_PILOT_FILE = DATA_DIR / "demo_pilot.toml"
+# The frame the demo flies and logs at (fly_demo's default SimConfig).
+FRAME_S = SimConfig().dt
+
+
+class Phase(enum.IntEnum):
+    """The mission phases in flying order: the value is the log's ``phase`` column, ``label``
+    the name the summary gives it (the member's name spelled out)."""
+
+    label: str
+
+    def __new__(cls, value: int, label: str) -> Phase:
+        obj = int.__new__(cls, value)
+        obj._value_ = value
+        obj.label = label
+        return obj
+
+    TAKE_OFF_AND_HOVER = 0, "take-off and hover"
+    ACCELERATE_HELICOPTER = 1, "accelerate (helicopter)"
+    CONVERT_TO_60_DEG = 2, "convert to 60 deg"
+    CONVERT_TO_AIRPLANE = 3, "convert to airplane"
+    CRUISE_OUT = 4, "cruise out"
+    TURN_BACK = 5, "turn back"
+    RETURN_AIRPLANE = 6, "return (airplane)"
+    RECONVERT_TO_60_DEG = 7, "reconvert to 60 deg"
+    RECONVERT_TO_HELICOPTER = 8, "reconvert to helicopter"
+    HOVER_OVER_THE_START = 9, "hover over the start"
+    DESCEND_AND_LAND = 10, "descend and land"
+    LANDED = 11, "landed"
+
+
+PHASES = tuple(p.label for p in Phase)
 
 
 def load_envelope(path: Path = ENVELOPE_FILE) -> dict:
@@ -84,27 +107,216 @@ def load_envelope(path: Path = ENVELOPE_FILE) -> dict:
     return load_toml(Path(path), _ENVELOPE_SCHEMA, "envelope file")
 
 
+# ----------------------------------------------------------------------------------------------
+# The pilot's data (demo_pilot.toml), in SI: one frozen dataclass per section, each field read
+# from the TOML key named in its metadata and multiplied by the unit factor there. The values
+# are Python floats, so that a Mission is hashable and its numbers enter the jitted flight as
+# constants, as static arguments do.
+# ----------------------------------------------------------------------------------------------
+def _key(name: str, unit: float = 1.0) -> Any:
+    """A field read from the TOML key ``name`` (its unit in the name), times ``unit`` to SI."""
+    return field(metadata={"key": name, "unit": unit})
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """[mission]: targets and timing of the flight."""
+
+    hover_height: float = _key("hover_height_ft", U.FT)  # m
+    hover_time: float = _key("hover_time_s")
+    climb_altitude: float = _key("climb_altitude_ft", U.FT)  # m
+    cruise_altitude: float = _key("cruise_altitude_ft", U.FT)  # m
+    cruise_cas: float = _key("cruise_cas_kt", U.KT)  # m/s
+    outbound_heading: float = _key("outbound_heading_deg", U.DEG)  # rad
+    cruise_out_time: float = _key("cruise_out_s")
+    turn_rate: float = _key("turn_rate_deg_s", U.DEG)  # rad/s
+    land_descent_rate: float = _key("land_descent_fpm", U.FPM)  # m/s
+    landed_hold: float = _key("landed_hold_s")
+    duration: float = _key("duration_s")
+
+
+@dataclass(frozen=True)
+class PhaseEntry:
+    """[program]: the mission program's phase entry conditions."""
+
+    lift_off_height_fraction: float = _key("lift_off_height_fraction")
+    detent_tolerance: float = _key("detent_tolerance_deg", U.DEG)  # rad
+    turn_back_heading_tolerance: float = _key("turn_back_heading_tolerance_deg", U.DEG)  # rad
+    turn_back_min_time: float = _key("turn_back_min_s")
+    return_min_time: float = _key("return_min_s")
+    hover_entry_distance: float = _key("hover_entry_distance_m")
+    hover_entry_speed: float = _key("hover_entry_speed_mps")
+    hover_before_descent: float = _key("hover_before_descent_s")
+
+
+@dataclass(frozen=True)
+class Conversion:
+    """[conversion]: the detents flown and the speed margins and switch press around them."""
+
+    helicopter_detent: float = _key("helicopter_detent_deg", U.DEG)  # rad
+    conversion_detent: float = _key("conversion_detent_deg", U.DEG)  # rad
+    airplane_detent: float = _key("airplane_detent_deg", U.DEG)  # rad
+    accelerate_margin: float = _key("accelerate_margin_kt", U.KT)  # m/s
+    convert_margin: float = _key("convert_margin_kt", U.KT)  # m/s
+    switch_press_time: float = _key("switch_press_s")
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """[guidance]: speed, height and heading targets from the position."""
+
+    home_deceleration: float = _key("home_deceleration_mps2")
+    home_stop_short: float = _key("home_stop_short_m")
+    home_heading_min_distance: float = _key("home_heading_min_distance_m")
+    turn_heading_lead: float = _key("turn_heading_lead_rad")
+    approach_slope: float = _key("approach_slope_m_per_m")
+    climb_rate_gain: float = _key("climb_rate_gain_per_s")
+    climb_rate_max: float = _key("climb_rate_max_mps")
+    descent_rate_max: float = _key("descent_rate_max_mps")
+    hover_climb_rate_gain: float = _key("hover_climb_rate_gain_per_s")
+    hover_climb_rate_max: float = _key("hover_climb_rate_max_mps")
+    position_gain: float = _key("position_gain_per_s")
+    position_speed_max: float = _key("position_speed_max_mps")
+    airspeed_feedback_min: float = _key("airspeed_feedback_min_kt", U.KT)  # m/s
+
+
+@dataclass(frozen=True)
+class Technique:
+    """[technique]: the blend of helicopter and airplane technique by nacelle angle."""
+
+    helicopter_technique_nacelle: float = _key("helicopter_technique_nacelle_deg", U.DEG)  # rad
+
+
+@dataclass(frozen=True)
+class ThrustLever:
+    """[thrust_lever]: PI on climb rate (helicopter) and on speed (airplane); lever 0..1."""
+
+    climb_rate_integral_gain: float = _key("climb_rate_integral_gain_per_m")
+    climb_rate_gain: float = _key("climb_rate_gain_s_per_m")
+    speed_integral_gain: float = _key("speed_integral_gain_per_m")
+    speed_gain: float = _key("speed_gain_s_per_m")
+    helicopter_floor: float = _key("helicopter_floor_lever")
+
+
+@dataclass(frozen=True)
+class Pitch:
+    """[pitch]: the pitch-attitude command, PI on speed (helicopter) and on climb rate
+    (airplane); gains in rad per m/s (rad/s per m/s for the integrals), limits in rad."""
+
+    speed_integral_gain: float = _key("speed_integral_gain_rad_per_m")
+    speed_gain: float = _key("speed_gain_rad_s_per_m")
+    climb_rate_integral_gain: float = _key("climb_rate_integral_gain_rad_per_m")
+    climb_rate_gain: float = _key("climb_rate_gain_rad_s_per_m")
+    converted_below_nacelle: float = _key("converted_below_nacelle_deg", U.DEG)
+    theta_min_converted: float = _key("theta_min_converted_deg", U.DEG)
+    theta_min_helicopter: float = _key("theta_min_helicopter_deg", U.DEG)
+    theta_max: float = _key("theta_max_deg", U.DEG)
+    landing_theta: float = _key("landing_theta_deg", U.DEG)
+
+
+@dataclass(frozen=True)
+class Bank:
+    """[bank]: coordinated turns at speed, lateral velocity near hover, blended by airspeed."""
+
+    coordination_start: float = _key("coordination_start_kt", U.KT)  # m/s
+    coordination_blend: float = _key("coordination_blend_kt", U.KT)  # m/s
+    heading_gain: float = _key("heading_gain_per_s")
+    coordination_speed_min: float = _key("coordination_speed_min_mps")
+    lateral_velocity_gain: float = _key("lateral_velocity_gain_rad_s_per_m")
+    hover_bank_max: float = _key("hover_bank_max_deg", U.DEG)  # rad
+    bank_max: float = _key("bank_max_deg", U.DEG)  # rad
+
+
+@dataclass(frozen=True)
+class ScasPilot:
+    """[scas_pilot]: inner loops with the SCAS on (stick on the attitude error)."""
+
+    attitude_gain: float = _key("attitude_gain_stick_per_stick")
+    attitude_integral_gain: float = _key("attitude_integral_gain_per_s")
+    heading_gain: float = _key("heading_gain_per_s")
+    yaw_rate_max: float = _key("yaw_rate_max_rad_s")
+
+
+@dataclass(frozen=True)
+class SasPilot:
+    """[sas_pilot]: inner loops with the SAS only (the pilot closes the attitude loops)."""
+
+    pitch_gain: float = _key("pitch_gain_per_rad")
+    pitch_integral_gain: float = _key("pitch_integral_gain_per_rad_s")
+    pitch_rate_gain: float = _key("pitch_rate_gain_s_per_rad")
+    roll_gain: float = _key("roll_gain_per_rad")
+    roll_integral_gain: float = _key("roll_integral_gain_per_rad_s")
+    roll_rate_gain: float = _key("roll_rate_gain_s_per_rad")
+    heading_gain: float = _key("heading_gain_per_rad")
+    yaw_rate_gain: float = _key("yaw_rate_gain_s_per_rad")
+    lateral_accel_gain: float = _key("lateral_accel_gain_s2_per_m")
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """[configuration]: flaps by nacelle angle, wheel brakes."""
+
+    flap_down_nacelle: float = _key("flap_down_nacelle_deg", U.DEG)  # rad
+    flap_down: float = _key("flap_down_deg", U.DEG)  # rad
+    brake_release_height: float = _key("brake_release_height_m")
+
+
+@dataclass(frozen=True)
+class DemoPilot:
+    """The demo pilot and its mission (``demo_pilot.toml``), SI; one member per section."""
+
+    mission: MissionPlan
+    program: PhaseEntry
+    conversion: Conversion
+    guidance: Guidance
+    technique: Technique
+    thrust_lever: ThrustLever
+    pitch: Pitch
+    bank: Bank
+    scas_pilot: ScasPilot
+    sas_pilot: SasPilot
+    configuration: Configuration
+
+
+def _sections() -> dict[str, type]:
+    hints = typing.get_type_hints(DemoPilot)
+    return {f.name: hints[f.name] for f in fields(DemoPilot)}
+
+
+def load_demo_pilot(path: str | Path = DEMO_PILOT_FILE) -> DemoPilot:
+    """The demo pilot's data, converted to SI.
+
+    Raises:
+        DataError: naming the file, section and key for a missing or malformed file, a missing,
+            unknown or non-finite key, or a section without its source.
+    """
+    sections = _sections()
+    schema = {
+        name: {f.metadata["key"]: f.metadata["unit"] for f in fields(cls)}
+        for name, cls in sections.items()
+    }
+    d = load_toml(Path(path), schema, "demo pilot file")
+    return DemoPilot(
+        **{
+            name: cls(**{f.name: d[name][f.metadata["key"]] for f in fields(cls)})
+            for name, cls in sections.items()
+        }
+    )
+
+
 @dataclass(frozen=True)
 class Mission:
-    """Scenario parameters of the demo flight (pilot targets, not aircraft data)."""
+    """The demo flight: its pilot and mission data (by default the bundled
+    ``demo_pilot.toml``, read when the Mission is made) and the SCAS switch. Hashable: the
+    jitted flight takes it as a static argument."""
 
-    hover_height_ft: float = 60.0
-    hover_time_s: float = 12.0
-    climb_altitude_ft: float = 1000.0
-    cruise_altitude_ft: float = 1500.0
-    cruise_cas_kt: float = 180.0
-    cruise_out_s: float = 40.0
-    deceleration_mps2: float = 0.5
-    turn_rate_deg_s: float = 3.0
-    land_descent_fpm: float = 250.0
-    landed_hold_s: float = 5.0
-    duration_s: float = 480.0
     scas: bool = True
+    pilot: DemoPilot = field(default_factory=load_demo_pilot)
 
 
 @pytree_dataclass
 class PilotState:
-    phase: Array  # int
+    phase: Array  # Phase, int32
     phase_time: Array
     lever_int: Array  # thrust-lever integrator
     theta_int: Array  # pitch-attitude-command integrator, rad
@@ -120,19 +332,29 @@ def _wrap(a):
 
 
 def _pilot_constants(fp: FCCParams, env_data: dict, m: Mission) -> dict:
+    """What the pilot takes from the corridor and the FCC: the nacelle-switch speeds (m/s) and
+    the SCAS's attitude per stick (rad) and yaw rate per pedal (rad/s)."""
+    cv = m.pilot.conversion
+    det = np.asarray(fp.detents, dtype=np.float64)
+    for name in ("helicopter_detent", "conversion_detent", "airplane_detent"):
+        if not np.any(np.abs(det - getattr(cv, name)) < 1e-6):
+            raise DataError(
+                f"demo pilot [conversion] {name}_deg = {np.degrees(getattr(cv, name)):g} is not "
+                f"one of the FCC's nacelle detents {np.round(np.degrees(det), 3).tolist()}"
+            )
     cor = env_data["corridor"]
-    nac = np.asarray(cor["nacelle_deg"])
+    nac = np.asarray(cor["nacelle_deg"]) * U.DEG
     vmin = np.asarray(cor["cas_min_kt"])
     vmax = np.asarray(cor["cas_max_kt"])
     tol = cor["tolerance_kt"]
     at = lambda v, n: float(np.interp(n, nac, v))  # noqa: E731
     return {
-        # forward presses when reaching the next detent's minimum speed (+ tolerance)
-        "v_conv60": (at(vmin, 60.0) - tol) * U.KT,
-        "v_conv0": (at(vmin, 0.0) + tol) * U.KT,
-        # back presses below the next detent's maximum speed (- tolerance)
-        "v_reconv60": (at(vmax, 60.0) - tol) * U.KT,
-        "v_reconv90": (at(vmax, 90.0) - tol) * U.KT,
+        # Forward presses near the next detent's minimum speed, back presses below the next
+        # detent's maximum speed, the corridor's tolerance on the side that keeps inside it.
+        "v_conv60": (at(vmin, cv.conversion_detent) - tol) * U.KT,
+        "v_conv0": (at(vmin, cv.airplane_detent) + tol) * U.KT,
+        "v_reconv60": (at(vmax, cv.conversion_detent) - tol) * U.KT,
+        "v_reconv90": (at(vmax, cv.helicopter_detent) - tol) * U.KT,
         "att_per_stick": np.asarray(fp.attitude_per_stick, dtype=np.float64),
         "yaw_rate_per_pedal": float(fp.yaw_rate_per_pedal),
     }
@@ -142,6 +364,10 @@ def pilot(
     ps: PilotState, x: State, wow: Array, k: dict, m: Mission, dt: float
 ) -> tuple[PilotState, Controls]:
     """One frame of the scripted pilot: instruments (sensors, position) to controls."""
+    P = Phase
+    g = m.pilot
+    mi, pr, cv, gd = g.mission, g.program, g.conversion, g.guidance
+    lv, pt, bk, cf = g.thrust_lever, g.pitch, g.bank, g.configuration
     f = x.vel_body.dtype
     sv = SENSORS.unpack(x.sensors)
     phi, theta, psi = sv.phi, sv.theta, sv.psi
@@ -155,6 +381,7 @@ def pilot(
     u_h = ch * v_ned[0] + sh * v_ned[1]
     v_h = -sh * v_ned[0] + ch * v_ned[1]
     north, east = x.pos_ned[0], x.pos_ned[1]
+    # (1e-6 m^2 keeps the square root differentiable over the start.)
     dist = jnp.sqrt(north * north + east * east + 1e-6)
     bearing_home = jnp.arctan2(-east, -north)
     nac = x.nacelle
@@ -162,43 +389,89 @@ def pilot(
     t_ph = ps.phase_time
 
     # ---------------- mission program ----------------
-    hover_h = m.hover_height_ft * U.FT
-    at_detent = lambda deg: jnp.abs(nac - math.radians(deg)) < math.radians(1.0)  # noqa: E731
-    v_home = jnp.sqrt(2.0 * m.deceleration_mps2 * jnp.maximum(dist - 30.0, 0.0))
+    hover_h = mi.hover_height
+    at_detent = lambda a: jnp.abs(nac - a) < pr.detent_tolerance  # noqa: E731
+    v_home = jnp.sqrt(2.0 * gd.home_deceleration * jnp.maximum(dist - gd.home_stop_short, 0.0))
     nxt = ph
-    nxt = jnp.where((ph == 0) & (t_ph > m.hover_time_s) & (h > 0.8 * hover_h), 1, nxt)
-    nxt = jnp.where((ph == 1) & (cas > k["v_conv60"]), 2, nxt)
-    nxt = jnp.where((ph == 2) & at_detent(60.0) & (cas > k["v_conv0"]), 3, nxt)
-    nxt = jnp.where((ph == 3) & at_detent(0.0), 4, nxt)
-    nxt = jnp.where((ph == 4) & (t_ph > m.cruise_out_s), 5, nxt)
     nxt = jnp.where(
-        (ph == 5) & (jnp.abs(_wrap(bearing_home - psi)) < math.radians(10.0)) & (t_ph > 5.0),
-        6,
+        (ph == P.TAKE_OFF_AND_HOVER)
+        & (t_ph > mi.hover_time)
+        & (h > pr.lift_off_height_fraction * hover_h),
+        P.ACCELERATE_HELICOPTER,
         nxt,
     )
-    nxt = jnp.where((ph == 6) & (cas < k["v_reconv60"]) & (t_ph > 2.0), 7, nxt)
-    nxt = jnp.where((ph == 7) & at_detent(60.0) & (cas < k["v_reconv90"]), 8, nxt)
-    nxt = jnp.where((ph == 8) & (dist < 40.0) & (jnp.abs(u_h) < 3.0), 9, nxt)
-    nxt = jnp.where((ph == 9) & (t_ph > 5.0), 10, nxt)
-    nxt = jnp.where((ph == 10) & (wow > 0.5), 11, nxt)
+    nxt = jnp.where(
+        (ph == P.ACCELERATE_HELICOPTER) & (cas > k["v_conv60"]), P.CONVERT_TO_60_DEG, nxt
+    )
+    nxt = jnp.where(
+        (ph == P.CONVERT_TO_60_DEG) & at_detent(cv.conversion_detent) & (cas > k["v_conv0"]),
+        P.CONVERT_TO_AIRPLANE,
+        nxt,
+    )
+    nxt = jnp.where(
+        (ph == P.CONVERT_TO_AIRPLANE) & at_detent(cv.airplane_detent), P.CRUISE_OUT, nxt
+    )
+    nxt = jnp.where((ph == P.CRUISE_OUT) & (t_ph > mi.cruise_out_time), P.TURN_BACK, nxt)
+    nxt = jnp.where(
+        (ph == P.TURN_BACK)
+        & (jnp.abs(_wrap(bearing_home - psi)) < pr.turn_back_heading_tolerance)
+        & (t_ph > pr.turn_back_min_time),
+        P.RETURN_AIRPLANE,
+        nxt,
+    )
+    nxt = jnp.where(
+        (ph == P.RETURN_AIRPLANE) & (cas < k["v_reconv60"]) & (t_ph > pr.return_min_time),
+        P.RECONVERT_TO_60_DEG,
+        nxt,
+    )
+    nxt = jnp.where(
+        (ph == P.RECONVERT_TO_60_DEG) & at_detent(cv.conversion_detent) & (cas < k["v_reconv90"]),
+        P.RECONVERT_TO_HELICOPTER,
+        nxt,
+    )
+    nxt = jnp.where(
+        (ph == P.RECONVERT_TO_HELICOPTER)
+        & (dist < pr.hover_entry_distance)
+        & (jnp.abs(u_h) < pr.hover_entry_speed),
+        P.HOVER_OVER_THE_START,
+        nxt,
+    )
+    nxt = jnp.where(
+        (ph == P.HOVER_OVER_THE_START) & (t_ph > pr.hover_before_descent),
+        P.DESCEND_AND_LAND,
+        nxt,
+    )
+    nxt = jnp.where((ph == P.DESCEND_AND_LAND) & (wow > 0.5), P.LANDED, nxt)
     changed = nxt != ph
     t_ph = jnp.where(changed, 0.0, t_ph + dt)
     ph = nxt
 
-    # Nacelle switch: one press (held 0.3 s) on entering a converting phase.
-    press = jnp.where(changed & ((ph == 2) | (ph == 3)), -1.0, 0.0)
-    press = jnp.where(changed & ((ph == 7) | (ph == 8)), 1.0, press)
-    timer = jnp.where(press != 0.0, 0.3, jnp.maximum(ps.press_timer - dt, 0.0))
+    # Nacelle switch: one press on entering a converting phase (-1 toward airplane, +1 back).
+    press = jnp.where(
+        changed & ((ph == P.CONVERT_TO_60_DEG) | (ph == P.CONVERT_TO_AIRPLANE)), -1.0, 0.0
+    )
+    press = jnp.where(
+        changed & ((ph == P.RECONVERT_TO_60_DEG) | (ph == P.RECONVERT_TO_HELICOPTER)), 1.0, press
+    )
+    timer = jnp.where(press != 0.0, cv.switch_press_time, jnp.maximum(ps.press_timer - dt, 0.0))
     switch = jnp.where(press != 0.0, press, jnp.where(timer > 0.0, ps.switch, 0.0))
 
     # Targets.
-    cruise_v = m.cruise_cas_kt * U.KT
+    cruise_v = mi.cruise_cas
     v_cmd = jnp.select(
-        [ph <= 0, ph == 1, ph == 2, ph == 3, ph <= 5, ph <= 8, ph >= 9],
+        [
+            ph <= P.TAKE_OFF_AND_HOVER,
+            ph == P.ACCELERATE_HELICOPTER,
+            ph == P.CONVERT_TO_60_DEG,
+            ph == P.CONVERT_TO_AIRPLANE,
+            ph <= P.TURN_BACK,
+            ph <= P.RECONVERT_TO_HELICOPTER,
+            ph >= P.HOVER_OVER_THE_START,
+        ],
         [
             0.0,
-            k["v_conv60"] + 8.0 * U.KT,
-            k["v_conv0"] + 15.0 * U.KT,
+            k["v_conv60"] + cv.accelerate_margin,
+            k["v_conv0"] + cv.convert_margin,
             cruise_v,
             cruise_v,
             jnp.minimum(cruise_v, v_home),
@@ -206,91 +479,139 @@ def pilot(
         ],
     )
     h_cmd = jnp.select(
-        [ph == 0, ph <= 2, ph <= 7, ph <= 8, ph == 9],
+        [
+            ph == P.TAKE_OFF_AND_HOVER,
+            ph <= P.CONVERT_TO_60_DEG,
+            ph <= P.RECONVERT_TO_60_DEG,
+            ph <= P.RECONVERT_TO_HELICOPTER,
+            ph == P.HOVER_OVER_THE_START,
+        ],
         [
             hover_h,
-            m.climb_altitude_ft * U.FT,
-            m.cruise_altitude_ft * U.FT,
-            jnp.maximum(hover_h, jnp.minimum(m.climb_altitude_ft * U.FT, 0.15 * dist + hover_h)),
+            mi.climb_altitude,
+            mi.cruise_altitude,
+            jnp.maximum(
+                hover_h, jnp.minimum(mi.climb_altitude, gd.approach_slope * dist + hover_h)
+            ),
             hover_h,
         ],
         default=0.0,
     )
-    hdot_cmd = jnp.clip(0.25 * (h_cmd - h), -5.0, 7.5)
-    hdot_cmd = jnp.where(ph == 10, -m.land_descent_fpm * U.FPM, hdot_cmd)
-    hdot_cmd = jnp.where(ph == 0, jnp.clip(0.5 * (h_cmd - h), -2.5, 2.5), hdot_cmd)
-    turn_home = ph >= 5
-    hdg_cmd = jnp.where(turn_home & (dist > 60.0), bearing_home, ps.heading_cmd)
-    hdg_cmd = jnp.where(ph == 5, psi + jnp.sign(_wrap(bearing_home - psi) + 1e-6) * 1.0, hdg_cmd)
-    hdg_cmd = jnp.where(ph <= 4, 0.0, hdg_cmd)
+    hdot_cmd = jnp.clip(gd.climb_rate_gain * (h_cmd - h), -gd.descent_rate_max, gd.climb_rate_max)
+    hdot_cmd = jnp.where(ph == P.DESCEND_AND_LAND, -mi.land_descent_rate, hdot_cmd)
+    hdot_cmd = jnp.where(
+        ph == P.TAKE_OFF_AND_HOVER,
+        jnp.clip(
+            gd.hover_climb_rate_gain * (h_cmd - h),
+            -gd.hover_climb_rate_max,
+            gd.hover_climb_rate_max,
+        ),
+        hdot_cmd,
+    )
+    turn_home = ph >= P.TURN_BACK
+    hdg_cmd = jnp.where(
+        turn_home & (dist > gd.home_heading_min_distance), bearing_home, ps.heading_cmd
+    )
+    # In the turn back, lead the heading toward home (the shorter way; the 1e-6 picks a side
+    # when home lies dead astern).
+    hdg_cmd = jnp.where(
+        ph == P.TURN_BACK,
+        psi + jnp.sign(_wrap(bearing_home - psi) + 1e-6) * gd.turn_heading_lead,
+        hdg_cmd,
+    )
+    hdg_cmd = jnp.where(ph <= P.CRUISE_OUT, mi.outbound_heading, hdg_cmd)
     # Near the start, hold the last heading and fly the position error in heading axes.
     e_n, e_e = -north, -east
     along = ch * e_n + sh * e_e
     cross = -sh * e_n + ch * e_e
-    low = ph >= 9
-    v_cmd = jnp.where(low, jnp.clip(0.15 * along, -3.0, 3.0), v_cmd)
-    vy_cmd = jnp.where(low, jnp.clip(0.15 * cross, -3.0, 3.0), 0.0)
+    low = ph >= P.HOVER_OVER_THE_START
+    v_lim = gd.position_speed_max
+    v_cmd = jnp.where(low, jnp.clip(gd.position_gain * along, -v_lim, v_lim), v_cmd)
+    vy_cmd = jnp.where(low, jnp.clip(gd.position_gain * cross, -v_lim, v_lim), 0.0)
 
     # ---------------- outer loops ----------------
-    w_air = jnp.clip((math.radians(60.0) - nac) / math.radians(60.0), 0.0, 1.0)
-    e_v = jnp.where(ph >= 9, v_cmd - u_h, v_cmd - jnp.where(cas > 20.0 * U.KT, cas, u_h))
+    nac_heli = g.technique.helicopter_technique_nacelle
+    w_air = jnp.clip((nac_heli - nac) / nac_heli, 0.0, 1.0)
+    e_v = jnp.where(
+        ph >= P.HOVER_OVER_THE_START,
+        v_cmd - u_h,
+        v_cmd - jnp.where(cas > gd.airspeed_feedback_min, cas, u_h),
+    )
     e_hd = hdot_cmd - hdot
     # Thrust lever: climb rate (helicopter) blended with speed (airplane).
-    lever_rate = (1.0 - w_air) * 0.02 * e_hd + w_air * 0.004 * e_v
+    lever_rate = (1.0 - w_air) * lv.climb_rate_integral_gain * e_hd + (
+        w_air * lv.speed_integral_gain * e_v
+    )
     lever_int = jnp.clip(ps.lever_int + dt * lever_rate, 0.0, 1.0)
-    lever = lever_int + (1.0 - w_air) * 0.05 * e_hd + w_air * 0.02 * e_v
+    lever = lever_int + (1.0 - w_air) * lv.climb_rate_gain * e_hd + w_air * lv.speed_gain * e_v
     # Power stays on in helicopter-mode flight (the governor then holds the rotor speed; at the
     # lower stop a descending rotor overspeeds); idle on the ground.
-    floor = jnp.where(ph == 0, 0.0, 0.1 * (1.0 - w_air))
-    lever = jnp.where(ph == 11, 0.0, jnp.clip(lever, floor, 1.0))
-    lever_int = jnp.where(ph == 11, 0.0, lever_int)
-    # Pitch attitude: speed (helicopter) blended with climb rate (airplane).
-    th_rate = (1.0 - w_air) * (-0.004) * e_v + w_air * 0.01 * e_hd
+    floor = jnp.where(ph == P.TAKE_OFF_AND_HOVER, 0.0, lv.helicopter_floor * (1.0 - w_air))
+    lever = jnp.where(ph == P.LANDED, 0.0, jnp.clip(lever, floor, 1.0))
+    lever_int = jnp.where(ph == P.LANDED, 0.0, lever_int)
+    # Pitch attitude: speed (helicopter, nose down to speed up) blended with climb rate
+    # (airplane).
+    th_rate = (1.0 - w_air) * (-pt.speed_integral_gain) * e_v + (
+        w_air * pt.climb_rate_integral_gain * e_hd
+    )
     # Below helicopter mode the nose goes no lower than the converted trim attitudes need.
-    th_min = jnp.where(nac < math.radians(80.0), math.radians(-6.0), math.radians(-15.0))
-    theta_int = jnp.clip(ps.theta_int + dt * th_rate, th_min, math.radians(12.0))
-    theta_cmd = theta_int + (1.0 - w_air) * (-0.02) * e_v + w_air * 0.03 * e_hd
-    theta_cmd = jnp.clip(theta_cmd, th_min, math.radians(12.0))
-    theta_cmd = jnp.where(ph >= 10, 0.0, theta_cmd)
+    th_min = jnp.where(
+        nac < pt.converted_below_nacelle, pt.theta_min_converted, pt.theta_min_helicopter
+    )
+    theta_int = jnp.clip(ps.theta_int + dt * th_rate, th_min, pt.theta_max)
+    theta_cmd = (
+        theta_int + (1.0 - w_air) * (-pt.speed_gain) * e_v + w_air * pt.climb_rate_gain * e_hd
+    )
+    theta_cmd = jnp.clip(theta_cmd, th_min, pt.theta_max)
+    theta_cmd = jnp.where(ph >= P.DESCEND_AND_LAND, pt.landing_theta, theta_cmd)
     # Bank: coordinated turn at speed, lateral velocity near hover.
-    fast = jnp.clip((cas - 30.0 * U.KT) / (20.0 * U.KT), 0.0, 1.0)
+    fast = jnp.clip((cas - bk.coordination_start) / bk.coordination_blend, 0.0, 1.0)
     e_psi = _wrap(hdg_cmd - psi)
-    turn = jnp.clip(0.1 * e_psi, -math.radians(m.turn_rate_deg_s), math.radians(m.turn_rate_deg_s))
-    phi_turn = jnp.arctan(jnp.maximum(cas, 1.0) * turn / U.G0)
-    phi_hover = jnp.clip(0.05 * (vy_cmd - v_h), math.radians(-8.0), math.radians(8.0))
+    turn = jnp.clip(bk.heading_gain * e_psi, -mi.turn_rate, mi.turn_rate)
+    phi_turn = jnp.arctan(jnp.maximum(cas, bk.coordination_speed_min) * turn / U.G0)
+    phi_hover = jnp.clip(
+        bk.lateral_velocity_gain * (vy_cmd - v_h), -bk.hover_bank_max, bk.hover_bank_max
+    )
     phi_cmd = fast * phi_turn + (1.0 - fast) * phi_hover
-    phi_cmd = jnp.clip(phi_cmd, math.radians(-30.0), math.radians(30.0))
+    phi_cmd = jnp.clip(phi_cmd, -bk.bank_max, bk.bank_max)
 
     # ---------------- inner loops (stick, pedals) ----------------
     e_th, e_ph = theta_cmd - theta, phi_cmd - phi
     sth, sph = k["att_per_stick"][0], k["att_per_stick"][1]
     if m.scas:
         # The SCAS holds attitude: stick in proportion to the attitude error, slow trim-out.
-        lon_int = ps.lon_int + dt * (-0.5 * e_th / sth)
-        lat_int = ps.lat_int + dt * (0.5 * e_ph / sph)
-        lon = lon_int - 0.3 * e_th / sth
-        lat = lat_int + 0.3 * e_ph / sph
-        ped_heading = (1.0 - fast) * jnp.clip(0.5 * e_psi, -0.5, 0.5) / k["yaw_rate_per_pedal"]
-        pedal = ped_heading
+        sc = g.scas_pilot
+        lon_int = ps.lon_int + dt * (-sc.attitude_integral_gain * e_th / sth)
+        lat_int = ps.lat_int + dt * (sc.attitude_integral_gain * e_ph / sph)
+        lon = lon_int - sc.attitude_gain * e_th / sth
+        lat = lat_int + sc.attitude_gain * e_ph / sph
+        yaw_rate = jnp.clip(sc.heading_gain * e_psi, -sc.yaw_rate_max, sc.yaw_rate_max)
+        pedal = (1.0 - fast) * yaw_rate / k["yaw_rate_per_pedal"]
     else:
         # The pilot closes the attitude loops with rate damping.
-        lon_int = ps.lon_int + dt * (-0.6 * e_th)
-        lat_int = ps.lat_int + dt * (0.6 * e_ph)
-        lon = lon_int - 1.8 * e_th + 0.6 * q
-        lat = lat_int + 1.5 * e_ph - 0.4 * p
-        pedal = (1.0 - fast) * (1.2 * e_psi - 0.8 * r) - fast * 0.3 * ay
+        sa = g.sas_pilot
+        lon_int = ps.lon_int + dt * (-sa.pitch_integral_gain * e_th)
+        lat_int = ps.lat_int + dt * (sa.roll_integral_gain * e_ph)
+        lon = lon_int - sa.pitch_gain * e_th + sa.pitch_rate_gain * q
+        lat = lat_int + sa.roll_gain * e_ph - sa.roll_rate_gain * p
+        pedal = (1.0 - fast) * (sa.heading_gain * e_psi - sa.yaw_rate_gain * r) - (
+            fast * sa.lateral_accel_gain * ay
+        )
     lon_int = jnp.clip(lon_int, -1.0, 1.0)
     lat_int = jnp.clip(lat_int, -1.0, 1.0)
-    on_ground = ph == 11
+    on_ground = ph == P.LANDED
+    gear_up = (ph >= P.CONVERT_TO_AIRPLANE) & (ph <= P.RECONVERT_TO_60_DEG)
     c = Controls(
         long_stick=jnp.clip(lon, -1.0, 1.0).astype(f),
         lat_stick=jnp.clip(lat, -1.0, 1.0).astype(f),
         pedal=jnp.clip(pedal, -1.0, 1.0).astype(f),
         collective=lever.astype(f),
         nacelle=nac,
-        flap=jnp.where(nac > math.radians(45.0), math.radians(40.0), 0.0).astype(f),
-        gear=jnp.where((ph >= 3) & (ph <= 7), 0.0, 1.0).astype(f),
-        brake=jnp.where(on_ground | (ph == 0) & (h < 1.0), 1.0, 0.0).astype(f),
+        flap=jnp.where(nac > cf.flap_down_nacelle, cf.flap_down, 0.0).astype(f),
+        gear=jnp.where(gear_up, 0.0, 1.0).astype(f),
+        brake=jnp.where(
+            on_ground | (ph == P.TAKE_OFF_AND_HOVER) & (h < cf.brake_release_height), 1.0, 0.0
+        ).astype(f),
         sas=jnp.ones((), f),
         scas=jnp.full((), 1.0 if m.scas else 0.0, f),
         nacelle_switch=switch.astype(f),
@@ -310,7 +631,7 @@ def pilot(
 
 
 DEMO_COLUMNS = [
-    ("phase", "mission phase index (xv15gym.demo.PHASES)"),
+    ("phase", "mission phase (xv15gym.demo.Phase)"),
     ("scas_on", "1 with the SCAS engaged"),
     ("lat_stick", "pilot lateral stick, -1..1"),
     ("pedal", "pilot pedals, -1..1"),
@@ -347,7 +668,7 @@ def fly_demo(
     dt = config.dt
     f = x0.vel_body.dtype
     ps0 = PilotState(
-        phase=jnp.zeros((), jnp.int32),
+        phase=jnp.asarray(Phase.TAKE_OFF_AND_HOVER, jnp.int32),
         phase_time=jnp.zeros((), f),
         lever_int=jnp.asarray(c0.collective, f),
         theta_int=jnp.asarray(x0.sensors[SENSORS.index["theta"]], f),
@@ -495,7 +816,7 @@ def check_envelope(logs: dict, env_data: dict) -> list:
     return out
 
 
-def stick_activity(logs: dict, key: str = "long_stick", dt: float = 0.02) -> dict:
+def stick_activity(logs: dict, key: str = "long_stick", dt: float = FRAME_S) -> dict:
     """Pilot workload figures of one control: reversals (sign changes of the stick rate with at
     least 1 % of travel between them), RMS stick rate (travel/s) and total travel."""
     x = np.asarray(logs[key], dtype=np.float64)
@@ -522,9 +843,9 @@ def stick_activity(logs: dict, key: str = "long_stick", dt: float = 0.02) -> dic
 def crop(logs: dict, mission: Mission) -> dict:
     """The log up to ``landed_hold_s`` after touchdown (or whole if it never landed)."""
     ph = np.asarray(logs["phase"])
-    landed = np.nonzero(ph == len(PHASES) - 1)[0]
+    landed = np.nonzero(ph == Phase.LANDED)[0]
     if landed.size:
-        end = min(len(ph), int(landed[0] + mission.landed_hold_s / 0.02))
+        end = min(len(ph), int(landed[0] + mission.pilot.mission.landed_hold / FRAME_S))
         return {k: np.asarray(v)[:end] for k, v in logs.items()}
     return {k: np.asarray(v) for k, v in logs.items()}
 
@@ -538,7 +859,7 @@ def summarise(logs: dict, mission: Mission, exceed: list) -> dict:
         if d in (0, 60, 90) and d != last:
             hist.append({"time_s": round(float(logs["time_s"][i]), 1), "nacelle_deg": d})
             last = d
-    landed = bool(np.any(ph == len(PHASES) - 1))
+    landed = bool(np.any(ph == Phase.LANDED))
     dist = float(np.hypot(logs["north_m"][-1], logs["east_m"][-1]))
     return {
         "scas_on": bool(mission.scas),
@@ -552,7 +873,7 @@ def summarise(logs: dict, mission: Mission, exceed: list) -> dict:
             float(np.max(np.hypot(logs["north_m"], logs["east_m"]))), 0
         ),
         "nacelle_history": hist,
-        "phases_reached": [PHASES[i] for i in sorted(set(int(v) for v in ph))],
+        "phases_reached": [Phase(i).label for i in sorted(set(int(v) for v in ph))],
         "envelope_exceedances": exceed,
         "long_stick_activity": stick_activity(logs, "long_stick"),
         "schedule_clamped": bool(np.any(logs["schedule_clamped"] > 0.5)),
@@ -659,7 +980,7 @@ def run_flight(mission: Mission, seed: int = 0, prepared=None):
     from xv15gym.model.types import calm_environment
 
     pf, x0, c0, k = prepared if prepared is not None else prepare(mission)
-    n = int(round(mission.duration_s / 0.02))
+    n = int(round(mission.pilot.mission.duration / FRAME_S))
     fn = jax.jit(fly_demo, static_argnames=("mission", "n_steps", "config"))
     consts = {a: (jnp.asarray(v) if isinstance(v, np.ndarray) else v) for a, v in k.items()}
     _, logs = fn(pf, x0, c0, calm_environment(), jax.random.PRNGKey(seed), mission, consts, n)
@@ -690,7 +1011,7 @@ def run_demo(out: Path, compare: bool = True, scas: bool = True, view: bool = Fa
     warn_clamped_once(summ["schedule_clamped"])
     cmp_logs = None
     if compare:
-        m2 = Mission(scas=not scas)
+        m2 = replace(mission, scas=not scas)
         cmp_logs, _ = run_flight(m2, prepared=_with_scas(prep, not scas))
         s2 = summarise(cmp_logs, m2, check_envelope(cmp_logs, env_data))
         summ["comparison"] = {

@@ -95,12 +95,15 @@ class ClassicalHover:
     name = "classical pilot"
 
     def __init__(self, env: XV15FunctionalEnv, params: EnvParams):
-        from xv15gym.demo import PHASES, Mission, _pilot_constants, load_envelope
+        from xv15gym.demo import Mission, Phase, _pilot_constants, load_demo_pilot, load_envelope
 
         if env.task.env_id != "XV15-Helo-v0":
             raise ValueError(f"the classical pilot flies XV15-Helo-v0 only, not {env.name}")
-        self.mission = Mission(hover_height_ft=0.0, scas=bool(float(params.scas) > 0.5))
-        self.phase = PHASES.index("hover over the start")
+        # The point is the origin of the pilot's frame (``_relative``): hover at height 0 there.
+        g = load_demo_pilot()
+        g = replace(g, mission=replace(g.mission, hover_height=0.0))
+        self.mission = Mission(scas=bool(float(params.scas) > 0.5), pilot=g)
+        self.phase = Phase.HOVER_OVER_THE_START
         consts = _pilot_constants(params.aircraft.fcc, load_envelope(), self.mission)
         self.consts = {
             k: jnp.asarray(v) if isinstance(v, np.ndarray) else v for k, v in consts.items()
@@ -122,7 +125,7 @@ class ClassicalHover:
         f = x.vel_body.dtype
         z = jnp.zeros((), f)
         return PilotState(
-            phase=jnp.asarray(self.phase, jnp.int32),
+            phase=jnp.asarray(int(self.phase), jnp.int32),
             phase_time=z,
             lever_int=c.collective.astype(f),
             theta_int=x.sensors[SENSORS.index["theta"]],
@@ -136,9 +139,11 @@ class ClassicalHover:
     def act(self, ps, key, obs, state, params):
         from xv15gym.demo import pilot
 
-        # Held in its hover phase (its mission program would go on to land after 5 s).
+        # Held in its hover phase (its mission program would go on to descend and land).
         ps = replace(
-            ps, phase=jnp.asarray(self.phase, jnp.int32), phase_time=jnp.zeros_like(ps.phase_time)
+            ps,
+            phase=jnp.asarray(int(self.phase), jnp.int32),
+            phase_time=jnp.zeros_like(ps.phase_time),
         )
         ps, c = pilot(
             ps, self._relative(state), jnp.zeros(()), self.consts, self.mission, params.dt
