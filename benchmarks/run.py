@@ -21,6 +21,39 @@ from jax.flatten_util import ravel_pytree
 import xv15gym  # noqa: F401  (its XLA:CPU flags, set before JAX's backends exist: runtime.py)
 
 
+def _cpu_model() -> str | None:
+    """The CPU's model name (Linux), for the record of the run."""
+    try:
+        for line in open("/proc/cpuinfo", encoding="utf-8"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
+def _git_commit() -> str | None:
+    """The checkout's short commit, with '+changes' when the tree differs from it."""
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+        )
+    except OSError:
+        return None
+    if rev.returncode != 0:
+        return None
+    return rev.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
+
+
 def _first_trim():
     """The first hover trim's wall time, the CasADi solver's compile included (the trimmer is
     returned for the corridor sweep)."""
@@ -50,9 +83,9 @@ def _nominal_hover():
 
 def _flat_wall(p, x, c, env, key, cfg, n: int, info: dict | None = None) -> float:
     """Wall seconds for ``n`` steps of one aircraft as a shell steps it (the median of five
-    blocks, scaled to ``n``): the state stays on the
-    device as one flat vector (one buffer in and out per call; the State pytree costs a buffer
-    per member and call, about 30 us per step here), the outputs are not fetched.
+    blocks, scaled to ``n``): the state stays on the device as one flat vector (one buffer in
+    and out per call, where the State pytree costs a buffer per member; ``single_step_pytree_us``
+    measures that), the outputs are not fetched.
     ``info``, if given, receives the compile time of that step (``compile_s``) and the kernel
     counts of its program (``benchmarks.kernels``)."""
     from benchmarks.kernels import kernel_counts
@@ -89,8 +122,7 @@ def _median_wall(f, x, key, n: int) -> float:
 def _batched_rate(p, x, c, env, key, cfg, nb: int, quick: bool) -> float:
     """Env-steps per second of ``nb`` aircraft vmapped in one jitted call per env step (the
     state stays on the device), from the median of five blocks of calls as
-    :func:`_median_wall` times them (a single block of three calls at N = 4096 once read
-    75,000 steps/s in a run whose repeat read 97,000)."""
+    :func:`_median_wall` times them (one block alone is too noisy on a shared host)."""
     from xv15gym.model.integrate import step
 
     fb = jax.jit(jax.vmap(lambda x, k: step(p, x, c, env, k, cfg)[0]))
@@ -188,6 +220,8 @@ def run_benchmarks(quick: bool = False) -> dict:
         "jax": jax.__version__,
         "xla_flags": os.environ.get("XLA_FLAGS"),  # xv15gym.runtime.xla_cpu_defaults
         "cpu_count": os.cpu_count(),
+        "cpu_model": _cpu_model(),
+        "git": _git_commit(),
     }
     x32, c32, env = _nominal_hover()
     if quick:  # no CasADi compile
@@ -238,8 +272,8 @@ def run_benchmarks(quick: bool = False) -> dict:
     res["physics_substeps_per_step"] = cfg.substeps
     res["runge_kutta_stages"] = cfg.stages
     res["rotor_azimuths"] = cfg.rotor_azimuths
-    # XLA kernel launches per single-instance step and kernels in its program: exact counts
-    # (wall-clock figures here wander by some 30 %), see benchmarks/kernels.py.
+    # XLA kernel launches per single-instance step and kernels in its program: exact counts,
+    # unlike the wall-clock figures (benchmarks/kernels.py).
     res["xla_launches_per_step"] = info["launches_per_call"]
     res["xla_kernels_in_step_program"] = info["kernels_in_program"]
     sizes = [256] if quick else [1, 64, 1024, 4096]
@@ -247,9 +281,8 @@ def run_benchmarks(quick: bool = False) -> dict:
         str(nb): _batched_rate(p, x32, c32, env, key, cfg, nb, quick) for nb in sizes
     }
     if not quick:
-        # The rotors on their real blades with 3/rev loads, at the 10 ms steps they need (the
-        # former default, 8 model evaluations per env step instead of 4; see
-        # xv15gym/model/integrate.py).
+        # The rotors on their real blades with 3/rev loads, at the 10 ms steps they need
+        # (integrate.REAL_BLADES; see xv15gym/model/integrate.py).
         kernels_rb: dict = {}
         wall = _flat_wall(p, x32, c32, env, key, REAL_BLADES, n, kernels_rb)
         res["single_realtime_factor_real_blades"] = one.get(
@@ -281,9 +314,14 @@ def main() -> None:
         action="store_true",
         help="only the single-instance timings, JAX's runtime on one core (one JSON line)",
     )
+    ap.add_argument("--markdown", action="store_true", help="print the figures as a table")
     args = ap.parse_args()
     if args.single_one_core:
         print(json.dumps(single_one_core(args.quick)))
+    elif args.markdown:
+        from benchmarks.report import markdown
+
+        print(markdown(run_benchmarks(args.quick)), end="")
     else:
         print(json.dumps(run_benchmarks(args.quick), indent=1))
 

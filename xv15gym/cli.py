@@ -155,10 +155,30 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from benchmarks.run import run_benchmarks
+    if args.from_json:
+        try:
+            res = json.loads(Path(args.from_json).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"xv15 bench: cannot read the run {args.from_json}: {exc}") from exc
+    else:
+        from benchmarks.run import run_benchmarks
 
-    res = run_benchmarks(quick=args.quick)
-    print(json.dumps(res, indent=1) if args.json else res)
+        res = run_benchmarks(quick=args.quick)
+    if args.save_json:
+        Path(args.save_json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.save_json).write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
+    if args.markdown or args.readme:
+        from benchmarks.report import markdown, update_readme
+
+        table = markdown(res)
+        if args.readme:
+            try:
+                update_readme(Path(args.readme), table)
+            except (OSError, ValueError) as exc:
+                raise SystemExit(f"xv15 bench: {exc}") from exc
+        print(table, end="")
+    else:
+        print(json.dumps(res, indent=1) if args.json else res)
     return 0
 
 
@@ -505,7 +525,8 @@ def _compilation_cache(cmd: str) -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``xv15`` parser with every subcommand (also read by the README's test)."""
     ap = argparse.ArgumentParser(
         prog="xv15", description="XV-15 tilt-rotor flight model (NASA GTRS) in JAX"
     )
@@ -536,6 +557,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     b.add_argument("--json", action="store_true")
     b.add_argument("--quick", action="store_true", help="finish within about a minute")
+    b.add_argument(
+        "--markdown", action="store_true", help="print the figures as one table with the targets"
+    )
+    b.add_argument(
+        "--readme",
+        metavar="PATH",
+        help="write that table into PATH (README.md) between its bench markers",
+    )
+    b.add_argument("--save-json", metavar="FILE", help="also save the run's figures as JSON")
+    b.add_argument(
+        "--from-json", metavar="FILE", help="render a saved run instead of measuring again"
+    )
     b.set_defaults(func=cmd_bench)
     s = sub.add_parser("sim", help="headless demo: hover trim, 30 s with a thrust-lever step")
     s.add_argument("--out", default="out/sim")
@@ -550,7 +583,7 @@ def main(argv: list[str] | None = None) -> int:
         "--real-blades",
         action="store_true",
         help="load the rotors on their three real blades (3/rev loads) at 10 ms physics steps, "
-        "instead of the default revolution average at 20 ms (about half the speed)",
+        "instead of the default revolution average at 20 ms (slower; see xv15 bench)",
     )
     s.set_defaults(func=cmd_sim)
     de = sub.add_parser(
@@ -614,7 +647,11 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--out", default="out/evaluate", help="folder for the table and figure")
     ev.add_argument("--json", action="store_true", help="print the results as JSON")
     ev.set_defaults(func=cmd_evaluate)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     _compilation_cache(args.cmd)
     return int(args.func(args) or 0)
 
