@@ -246,6 +246,7 @@ def test_linear_law_mirrors_the_run_time_fcc(table, point, scas):
     feedforward, yaw-rate / turn-hold blend). At a designed cell the scheduled gains are the
     table row's. With the SCAS off: the SAS dampers and attitude retention."""
     from xv15gym.model import units as U
+    from xv15gym.model.signals import SENSORS
 
     nac_deg, cas_kt = point
     nac, cas, gt = table
@@ -271,9 +272,11 @@ def test_linear_law_mirrors_the_run_time_fcc(table, point, scas):
     u_lin = ck @ xk + dkm @ m + dkr @ dr
     xk_dot = ak @ xk + bkm @ m + bkr @ dr
 
-    sens = np.zeros(11)
-    sens[[0, 1, 3, 4, 5, 7]] = [phi, theta, p, q, r, ay]
-    sens[8], sens[9], sens[10] = -9.80665, cas_kt * U.KT, 500.0
+    values = {"phi": phi, "theta": theta, "p": p, "q": q, "r": r, "ay": ay}
+    values.update(az=-U.G0, cas=cas_kt * U.KT, altitude=500.0)
+    sens = np.zeros(len(SENSORS.names))
+    for name, v in values.items():
+        sens[SENSORS.index[name]] = v
     # fcc_initial / fcc_update read only these members of the aircraft state.
     x = SimpleNamespace(
         sensors=jnp.asarray(sens, jnp.float32),

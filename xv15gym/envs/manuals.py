@@ -174,7 +174,7 @@ def _values(task) -> dict:
     f3 = lambda a, k=1.0: ", ".join(f"{x * k:.3g}" for x in np.asarray(a))  # noqa: E731
     v["perturbation"] = (
         f"position {f3(pt.position)} m, velocity {f3(pt.velocity)} m/s, attitude "
-        f"{f3(pt.attitude, 180 / math.pi)} deg, rates {f3(pt.rates, 180 / math.pi)} deg/s"
+        f"{f3(pt.attitude, 1 / U.DEG)} deg, rates {f3(pt.rates, 1 / U.DEG)} deg/s"
     )
     v["success_bonus"] = task.success_bonus
     return v
