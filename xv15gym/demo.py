@@ -57,6 +57,7 @@ _ENVELOPE_SCHEMA: dict[str, dict[str, Any]] = {
         "cas_min_kt": (list, 1.0),
         "cas_max_kt": (list, 1.0),
         "tolerance_kt": 1.0,
+        "judged_above_agl_ft": 1.0,
     },
     "limits": {
         "bank_deg_max": 1.0,
@@ -65,6 +66,7 @@ _ENVELOPE_SCHEMA: dict[str, dict[str, Any]] = {
         "load_factor_min_g": 1.0,
         "rotor_rpm_min_fraction": 1.0,
         "rotor_rpm_max_fraction": 1.0,
+        "power_available_factor_max": 1.0,
     },
 }
 
@@ -769,7 +771,8 @@ def check_envelope(logs: dict, env_data: dict) -> list:
     nac, cas = logs["nacelle_deg"], logs["cas_kt"]
     vmin = np.interp(nac, cor["nacelle_deg"], cor["cas_min_kt"]) - cor["tolerance_kt"]
     vmax = np.interp(nac, cor["nacelle_deg"], cor["cas_max_kt"]) + cor["tolerance_kt"]
-    first(airborne & (cas < vmin) & (logs["height_agl_ft"] > 20.0), "below corridor", cas, vmin)
+    low = logs["height_agl_ft"] > cor["judged_above_agl_ft"]
+    first(airborne & (cas < vmin) & low, "below corridor", cas, vmin)
     first(cas > vmax, "above corridor", cas, vmax)
     first(
         np.abs(logs["phi_deg"]) > lim["bank_deg_max"], "bank", logs["phi_deg"], lim["bank_deg_max"]
@@ -807,7 +810,7 @@ def check_envelope(logs: dict, env_data: dict) -> list:
         lim["rotor_rpm_max_fraction"] * omega_ref_rpm,
     )
     first(
-        logs["power_shp"] > logs["power_available_shp"] * 1.001,
+        logs["power_shp"] > logs["power_available_shp"] * lim["power_available_factor_max"],
         "engine power",
         logs["power_shp"],
         logs["power_available_shp"],
