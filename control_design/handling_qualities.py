@@ -342,8 +342,9 @@ def ads33_bandwidth(a, b, c, d, response_type: str = "rate", w=None) -> dict[str
         ``phase_2w180_deg``, ``response_type``, and the flags ``gain_limited``
         (``wbw_gain < wbw_phase``) and ``pio_prone``. For an attitude response,
         ``wbw_gain < wbw_phase`` is what ADS-33E-PRF 3.3.2.1 calls potentially PIO-prone; that
-        wording is from memory (reference note §3.2). ``pio_prone`` is set on that condition for
-        both response types.
+        wording is from memory (the project's research notes, shared/reference/control_design.md
+        §3.2, outside this repository). ``pio_prone`` is set on that condition for both
+        response types.
     """
     if response_type not in ("rate", "attitude"):
         raise ValueError(f"response_type must be 'rate' or 'attitude', got {response_type!r}")
