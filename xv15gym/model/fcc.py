@@ -39,8 +39,6 @@ Axes are ordered (pitch, roll, yaw) = (longitudinal stick, lateral stick, pedals
 from __future__ import annotations
 
 import csv
-import hashlib
-import json
 import warnings
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -53,6 +51,7 @@ from xv15gym.model.params import (
     DATA_DIR,
     DEFAULT_AIRCRAFT,
     DataError,
+    check_provenance_record,
     data_files,
     files_fingerprint,
     load_toml,
@@ -246,28 +245,15 @@ def check_provenance(
         DataError: naming the file when the record is missing or malformed, when it does not
             describe this gain table, or when the data it was designed from has changed (stale).
     """
-    provenance_path = Path(provenance_path)
-    if not provenance_path.is_file():
-        raise DataError(f"{provenance_path}: provenance record of the FCC gain table not found")
-    try:
-        rec = json.loads(provenance_path.read_text(encoding="utf-8"))
-        want_data, want_table = rec["data_sha256"], rec["gain_table_sha256"]
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise DataError(f"{provenance_path}: malformed provenance record ({exc})") from exc
-    if not Path(gains_path).is_file():
-        raise DataError(f"{gains_path}: FCC gain table not found (run `xv15 design`)")
-    table_hash = hashlib.sha256(Path(gains_path).read_bytes()).hexdigest()
-    if table_hash != want_table:
-        raise DataError(
-            f"{gains_path}: the FCC gain table does not match its provenance record "
-            f"{provenance_path} (edited by hand?); run `xv15 design`"
-        )
-    if data_fingerprint() != want_data:
-        raise DataError(
-            f"{gains_path}: the FCC gain table is stale: the aircraft or FCC data files changed "
-            "since it was designed; run `xv15 design` to regenerate it"
-        )
-    return rec
+    return check_provenance_record(
+        Path(gains_path),
+        Path(provenance_path),
+        "gain_table_sha256",
+        data_fingerprint,
+        "FCC gain table",
+        "the aircraft or FCC data files changed since it was designed",
+        "run `xv15 design` to regenerate it",
+    )
 
 
 def load_fcc(

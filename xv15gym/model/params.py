@@ -287,6 +287,51 @@ def files_fingerprint(data_dir: Path, names: Sequence[str]) -> str:
     return h.hexdigest()
 
 
+def check_provenance_record(
+    artefact: Path,
+    record_path: Path,
+    artefact_key: str,
+    data_sha256: Callable[[], str],
+    what: str,
+    data_changed: str,
+    regenerate: str,
+) -> dict:
+    """The provenance record of a generated artefact (the gain table, the trim library), checked
+    against the artefact's bytes (``record[artefact_key]``) and the data fingerprint it was made
+    from (``record["data_sha256"]`` against ``data_sha256()``, computed last).
+
+    Args:
+        what: the artefact's name in the messages ("FCC gain table").
+        data_changed: what a stale record means ("the aircraft data files changed since ...").
+        regenerate: the advice that ends each message ("run `xv15 design`").
+
+    Raises:
+        DataError: naming the file when the record or the artefact is missing, the record is
+            malformed, it does not describe this artefact (edited by hand?), or the data have
+            changed since (stale).
+    """
+    import json
+
+    artefact, record_path = Path(artefact), Path(record_path)
+    if not record_path.is_file():
+        raise DataError(f"{record_path}: provenance record of the {what} not found ({regenerate})")
+    try:
+        rec = json.loads(record_path.read_text(encoding="utf-8"))
+        want_artefact, want_data = rec[artefact_key], rec["data_sha256"]
+    except (json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        raise DataError(f"{record_path}: malformed provenance record ({exc})") from exc
+    if not artefact.is_file():
+        raise DataError(f"{artefact}: {what} not found ({regenerate})")
+    if hashlib.sha256(artefact.read_bytes()).hexdigest() != want_artefact:
+        raise DataError(
+            f"{artefact}: the {what} does not match its provenance record {record_path} "
+            f"(edited by hand?); {regenerate}"
+        )
+    if data_sha256() != want_data:
+        raise DataError(f"{artefact}: the {what} is stale: {data_changed}; {regenerate}")
+    return rec
+
+
 def read_toml(path: Path, what: str = "data file") -> dict[str, Any]:
     """The raw content of a TOML data file; DataError naming it when missing or malformed."""
     path = Path(path)

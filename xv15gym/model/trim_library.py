@@ -13,7 +13,6 @@ changed since (stale), or when the file does not match its record.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import warnings
@@ -30,6 +29,7 @@ from xv15gym.model.params import (
     DEFAULT_AIRCRAFT,
     DataError,
     Params,
+    check_provenance_record,
     data_files,
     files_fingerprint,
 )
@@ -240,29 +240,15 @@ def check_provenance(
             describe this library file (edited by hand?), or when the aircraft data it was
             trimmed from have changed (stale).
     """
-    provenance_path = Path(provenance_path)
-    if not provenance_path.is_file():
-        raise DataError(
-            f"{provenance_path}: provenance record of the trim library not found "
-            "(run `xv15 trim --library`)"
-        )
-    try:
-        rec = json.loads(provenance_path.read_text(encoding="utf-8"))
-        want_lib, want_data = rec["library_sha256"], rec["data_sha256"]
-    except (json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError) as exc:
-        raise DataError(f"{provenance_path}: malformed provenance record ({exc})") from exc
-    got = hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    if got != want_lib:
-        raise DataError(
-            f"{path}: the trim library does not match its provenance record {provenance_path} "
-            "(edited by hand?); regenerate it with `xv15 trim --library`"
-        )
-    if data_fingerprint(data_dir) != want_data:
-        raise DataError(
-            f"{path}: the trim library is stale: the aircraft data files changed since it was "
-            "trimmed; regenerate it with `xv15 trim --library`"
-        )
-    return rec
+    return check_provenance_record(
+        Path(path),
+        Path(provenance_path),
+        "library_sha256",
+        lambda: data_fingerprint(data_dir),
+        "trim library",
+        "the aircraft data files changed since it was trimmed",
+        "regenerate it with `xv15 trim --library`",
+    )
 
 
 def load_trim_library(path: str | Path | None = None, *, allow_stale: bool = False) -> TrimLibrary:
