@@ -980,16 +980,21 @@ _DESIGN_CODE = ("design.py", "linearize.py", "trim.py", "casadi_bridge.py", "han
 MODEL_DIR = HERE.parent / "xv15gym" / "model"
 
 
-def design_code_fingerprint() -> str:
-    """SHA-256 of the design code, its targets and the model code (what makes a table stale
-    besides the data)."""
+def source_fingerprint(files) -> str:
+    """SHA-256 over the files' names (without their folders) and contents, in the given order:
+    what a generated artefact records of the code that made it."""
     h = hashlib.sha256()
-    files = [HERE / n for n in _DESIGN_CODE] + sorted((HERE / "data").glob("*.toml"))
-    files += sorted(MODEL_DIR.glob("*.py"))
     for f in files:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()
+
+
+def design_code_fingerprint() -> str:
+    """SHA-256 of the design code, its targets and the model code (what makes a table stale
+    besides the data)."""
+    files = [HERE / n for n in _DESIGN_CODE] + sorted((HERE / "data").glob("*.toml"))
+    return source_fingerprint(files + sorted(MODEL_DIR.glob("*.py")))
 
 
 def _git_version() -> str:

@@ -43,11 +43,9 @@ _CODE = ("trim.py", "casadi_bridge.py", "trim_library.py")
 def code_fingerprint() -> str:
     """SHA-256 of the model code and the trim code (recorded, not checked at load: a test
     re-trims library points against the stored ones instead)."""
-    h = hashlib.sha256()
-    for f in [HERE / n for n in _CODE] + sorted(MODEL_DIR.glob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
+    from control_design.design import source_fingerprint
+
+    return source_fingerprint([HERE / n for n in _CODE] + sorted(MODEL_DIR.glob("*.py")))
 
 
 def _numbers(path: Path, where: str, v: Any) -> list[float]:
