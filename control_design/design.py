@@ -65,6 +65,7 @@ from control_design import handling_qualities as hq
 from control_design.linearize import STATE_NAMES, linearize_with_accel
 from control_design.trim import TrimCondition, Trimmer
 from xv15gym.io import atomic_path, write_text
+from xv15gym.model import engine
 from xv15gym.model import units as U
 from xv15gym.model.fcc import (
     FCC_FILE,
@@ -1129,7 +1130,7 @@ def design_schedule(progress: bool = True, keep_plants: bool = False) -> dict:
     # The plants are linearised with the engines' torque limiter lifted: the corridor's
     # high-speed edge at nacelle 60 deg (140 kt, flaps 40) sits on the transmission limit, where
     # the limiter's knee would leave the lever without effect and the trim without a Jacobian.
-    trimmer = Trimmer(replace(params, torque_limit=params.torque_limit * 1.0e3))
+    trimmer = Trimmer(engine.without_torque_limit(params))
     # Trims in schedule order (each nacelle row warm-starts from its previous point), then the
     # per-point designs, which are independent, on every core.
     plants: list[Plant] = []

@@ -40,16 +40,16 @@ from control_design.trim import (
     Trimmer,
     TrimResult,
     _in_x64,
+    rating_in_effect,
     summary,
     tas_from_cas,
 )
+from control_design.trim import power_limits as trim_power_limits
 from xv15gym.io import Progress, atomic_path, writable_dir, write_json
 from xv15gym.io import progress as progress_of_command
-from xv15gym.model import atmosphere as atm
-from xv15gym.model import engine
 from xv15gym.model import units as U
 from xv15gym.model.initial import TRIM_UNKNOWNS
-from xv15gym.model.params import ENGINE_RATINGS, Params
+from xv15gym.model.params import Params
 from xv15gym.model.tables import lookup
 
 PUBLISHED_FILE = (
@@ -136,24 +136,14 @@ class Point:
         return self.limits[limit] - self.power
 
 
-@_in_x64
 def power_limits(params: Params, r: TrimResult, engine_failed=(0.0, 0.0)) -> dict[str, float]:
-    """The aircraft's power limits (engine output, shp) at a trim's pressure altitude, ISA
-    temperature and rotor speed: the torque limiter's ceiling, the rating in effect for
-    ``engine_failed`` (take-off with both engines, contingency on one) and the maximum continuous
-    rating of the running engines. They do not depend on the lever, so they are read off a trim
-    of ``engine.power_required_params`` as well as off one of the aircraft."""
-    h_p = float(params.origin_alt) + r.condition.altitude
-    t_k = atm.isa(h_p).temperature_k
-    running = 2.0 - float(np.sum(engine_failed))
-    rated = engine.power_available(params, h_p, t_k, jnp.asarray(engine_failed, jnp.float64))
-    mcp = engine.rated_power(params, h_p, t_k)[ENGINE_RATINGS.index("max_continuous")]
-    rating = TAKEOFF if running > 1.5 else CONTINGENCY
-    return {
-        TORQUE: float(engine.torque_limited_power(params, r.state.rotor_speed)) / U.SHP,
-        rating: float(jnp.sum(rated)) / U.SHP,
-        MCP: running * float(mcp) / U.SHP,
-    }
+    """``trim.power_limits`` (engine output, shp) under the envelope's names: the torque
+    limiter's ceiling, the rating in effect for ``engine_failed`` (``trim.rating_in_effect``:
+    take-off with both engines, contingency on one, as xv15.toml [engine] has them) and the
+    running engines' maximum continuous rating."""
+    lim = trim_power_limits(params, r, engine_failed)
+    rating = f"{rating_in_effect(params, np.asarray(engine_failed))} power"
+    return {TORQUE: lim["torque"], rating: lim["rating"], MCP: lim["max_continuous"]}
 
 
 @_in_x64
@@ -181,7 +171,7 @@ class _Sweeps:
         if not r.converged:
             self.failed += 1
             return None
-        s = summary(self.required.params, r)
+        s = summary(self.required.params, r, aircraft=self.params)
         limits = power_limits(self.params, r, engine_failed)
         return Point(x, r, s, limits, lower_stop_deg(self.params, r))
 

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from xv15gym.model import atmosphere as atm
+from xv15gym.model import engine
 from xv15gym.model import units as U
 from xv15gym.model.aircraft import derivatives
 from xv15gym.model.controls import stick_positions
@@ -364,16 +365,37 @@ def _plausible(z: np.ndarray) -> bool:
 
 def rating_in_effect(params: Params, engine_failed) -> str:
     """The name of the rating full lever gives (``params.ENGINE_RATINGS``) with these failures."""
-    ratings = np.asarray(params.power_ratings)
-    w = float(params.power_oei if np.sum(engine_failed) > 0.5 else params.power_aeo)
-    return ENGINE_RATINGS[int(np.argmin(np.abs(ratings - w)))]
+    return params.rating_oei if np.sum(engine_failed) > 0.5 else params.rating_aeo
 
 
 @_in_x64
-def summary(params: Params, r: TrimResult) -> dict[str, Any]:
-    """The trim as the JSON record of ``xv15 trim --json`` (units in the key names)."""
+def power_limits(params: Params, r: TrimResult, engine_failed=(0.0, 0.0)) -> dict[str, float]:
+    """The aircraft's power limits, engine output in shp, at a trim's pressure altitude, ISA
+    temperature and rotor speed: ``torque`` (the torque limiter's ceiling), ``rating`` (the
+    rating in effect for ``engine_failed``, :func:`rating_in_effect`, on the running engines,
+    installed) and ``max_continuous`` (the running engines' maximum continuous rating). They do
+    not depend on the lever, so the aircraft's limits can be read off a trim of
+    ``engine.power_required_params`` (the envelope's) as well as off one of the aircraft."""
+    failed = np.asarray(engine_failed, dtype=np.float64)
+    h_p = float(params.origin_alt) + r.condition.altitude
+    t_k = atm.isa(h_p).temperature_k
+    rated = engine.power_available(params, h_p, t_k, jnp.asarray(failed))
+    mcp = rated_power(params, h_p, t_k)[ENGINE_RATINGS.index("max_continuous")]
+    return {
+        "torque": float(engine.torque_limited_power(params, r.state.rotor_speed)) / U.SHP,
+        "rating": float(jnp.sum(rated)) / U.SHP,
+        "max_continuous": float(np.sum(1.0 - failed)) * float(mcp) / U.SHP,
+    }
+
+
+@_in_x64
+def summary(params: Params, r: TrimResult, aircraft: Params | None = None) -> dict[str, Any]:
+    """The trim as the JSON record of ``xv15 trim --json`` (units in the key names); the power
+    and torque limits are those of ``aircraft`` (default ``params``: a trim on
+    ``engine.power_required_params`` gives the aircraft's own to compare with)."""
     x, c, o = r.state, r.controls, r.outputs
     p = params
+    ac = params if aircraft is None else aircraft
     x_ln, x_lt, x_pd, x_col = (float(v) / U.IN for v in stick_positions(p, c))
     fc = np.asarray(o.force_components) / U.LBF
     mc = np.asarray(o.moment_components) / U.FTLBF
@@ -386,13 +408,11 @@ def summary(params: Params, r: TrimResult) -> dict[str, Any]:
     power_shp = float(np.sum(engine_power)) / U.SHP
     failed = np.asarray(r.extra.get("engine_failed", (0.0, 0.0)), dtype=np.float64)
     running = 1.0 - failed
-    h_p = float(p.origin_alt) + float(o.altitude)  # pressure altitude (ISA, no offset)
-    ratings_w = np.asarray(rated_power(p, h_p, float(atm.isa(h_p).temperature_k)))
-    mcp_shp = float(np.sum(running)) * float(ratings_w[ENGINE_RATINGS.index("max_continuous")])
-    mcp_shp /= U.SHP
+    lim = power_limits(ac, r, failed)
+    mcp_shp = lim["max_continuous"]
     torque = np.asarray(o.shaft_torque)
-    limit = float(p.torque_limit)
-    rated, capped = float(o.power_rated) / U.SHP, float(o.power_torque_limit) / U.SHP
+    limit = float(ac.torque_limit)
+    rated, capped = lim["rating"], lim["torque"]
     return {
         "converged": bool(r.converged),
         "residual": float(r.residual),
@@ -423,8 +443,8 @@ def summary(params: Params, r: TrimResult) -> dict[str, Any]:
         # lever (the rating in effect, then the torque limiter), that rating alone, the torque
         # limiter's ceiling, and the maximum continuous rating (xv15.toml [engine]).
         "engines_running": [int(v) for v in running],
-        "engine_rating": rating_in_effect(p, failed),
-        "power_available_shp": float(o.power_available) / U.SHP,
+        "engine_rating": rating_in_effect(ac, failed),
+        "power_available_shp": min(rated, capped),
         "power_rated_shp": rated,
         "power_torque_limit_shp": capped,
         "binding_limit": "torque" if capped < rated else "engine",

@@ -106,11 +106,18 @@ def torque_limited_power(p: Params, omega: Array) -> Array:
     return 2.0 * p.torque_limit * omega / p.transmission_efficiency
 
 
+def without_torque_limit(p: Params) -> Params:
+    """``p`` with the torque limiter's ceiling a thousand times the transmission limit (out of
+    reach): a trim or linearisation on it has the lever's full effect where the aircraft's
+    limiter would bind and leave it none (its knee has no derivative). Not an aircraft to fly."""
+    return replace(p, torque_limit=p.torque_limit * 1.0e3)
+
+
 def power_required_params(p: Params) -> Params:
     """``p`` with the torque limiter off and both engines able to give their contingency rating:
     a trim on it measures the power required beyond the aircraft's limits, which a performance
     analysis compares with each limit (``control_design.envelope``). Not an aircraft to fly."""
-    return replace(p, torque_limit=p.torque_limit * 1.0e3, power_aeo=p.power_max)
+    return replace(without_torque_limit(p), power_aeo=p.power_max, rating_aeo="contingency")
 
 
 def rotor_speed_reference(p: Params, nacelle: Array) -> Array:

@@ -998,6 +998,9 @@ class Params:
     power_ratings: Array = None
     power_aeo: Array = None
     power_oei: Array = None
+    # the names (ENGINE_RATINGS) of the ratings power_aeo and power_oei hold
+    rating_aeo: str = static_field(default="")
+    rating_oei: str = static_field(default="")
     # installed engine output as a fraction of the rating against pressure altitude (m): the
     # standard-day curve, and the 95 F day's ratio to it (model.engine.installed_fraction)
     installed_alt: Array = None
@@ -1780,6 +1783,8 @@ def load_params(
         power_ratings=f([en[f"{k}_power_shp"] for k in ENGINE_RATINGS]),
         power_aeo=f(en[f"{en['rating_all_engines']}_power_shp"]),
         power_oei=f(en[f"{en['rating_one_engine_inoperative']}_power_shp"]),
+        rating_aeo=en["rating_all_engines"],
+        rating_oei=en["rating_one_engine_inoperative"],
         **{k: f(v) for k, v in installed.items()},
         engine_tau=f(en["time_constant_s"]),
         pla_idle=f(en["pla_idle_deg"]),
