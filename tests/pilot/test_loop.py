@@ -257,3 +257,29 @@ def test_tab_moves_on_to_the_next_start_and_r_resets_to_it(pg):
     finally:
         session.close()
         pg.display.init()
+
+
+def test_an_engine_failed_by_the_keywords_shows_on_the_display():
+    # A failure the instructor did not give (the env's engine_failure keywords) reaches the
+    # display's message through the step's info, as Ctrl+1/Ctrl+2's failures do.
+    opts = PlayOptions(
+        rate_hz=RATE,
+        headless=True,
+        autopilot="demo",
+        realtime=False,
+        log=None,
+        env_kwargs={"engine_failure": "right", "engine_failure_s": 0.02},
+    )
+    session = Session(opts)
+    try:
+        session.reset()
+        session.frame()
+        assert "ENGINE OUT" not in session._message(False)
+        for _ in range(3):
+            session.frame()
+        assert session.info["engine_failed_right"] == 1.0
+        assert session.info["engine_failed_left"] == 0.0
+        assert "RIGHT ENGINE OUT" in session._message(False)
+        assert "LEFT ENGINE OUT" not in session._message(False)
+    finally:
+        session.close()

@@ -807,6 +807,8 @@ class FreeTask(Task):
                 envelope_exceeded(p, x, params.limits) & (o.weight_on_wheels <= 0.0)
             ).astype(x.gear.dtype),
             crash_code=x.crash,
+            engine_failed_left=state.atmosphere.engine_failed[0],
+            engine_failed_right=state.atmosphere.engine_failed[1],
         )
         return row
 
@@ -839,6 +841,8 @@ FREE_EXTRA = [
     ("brake", "wheel brakes, 0..1"),
     ("envelope_exceeded", "1 outside the envelope in the air (envelope.toml; not ended)"),
     ("crash_code", "the latched crash (model.contact.CRASH_REASONS), 0 none"),
+    ("engine_failed_left", "1 once the left engine has failed this episode"),
+    ("engine_failed_right", "1 once the right engine has failed this episode"),
 ]
 
 

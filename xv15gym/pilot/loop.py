@@ -322,7 +322,6 @@ class Session:
         self.stats = FrameStats(opts.rate_hz)
         self.info: dict | None = None
         self.message = ""
-        self.engines_out: set[str] = set()
         self.ended = ""
         self.paused = False
         self.frame_ms: float | None = None
@@ -362,7 +361,6 @@ class Session:
         self.info = None
         self.ended = ""
         self.paused = False
-        self.engines_out: set[str] = set()  # the instructor's failures this episode
         if self.pilot is not None:
             self.pilot.reset()
         if self.inputs is not None:
@@ -410,7 +408,6 @@ class Session:
             for side in ("left", "right"):
                 if getattr(cmd, f"fail_{side}_engine") and self.info is not None:
                     self.env.unwrapped.fail_engine(side)
-                    self.engines_out.add(side)
                     self.notify(f"xv15 play: {side} engine failed")
         t1 = t2 = clock()
         if not self.paused and not self.ended:
@@ -516,7 +513,12 @@ class Session:
             parts.append(self.inputs.warning)
         if self.info is not None and self.info["envelope_exceeded"] > 0.5:
             parts.append("ENVELOPE")
-        parts += [f"{side.upper()} ENGINE OUT" for side in sorted(self.engines_out)]
+        if self.info is not None:  # failed by the instructor or by the env's keywords
+            parts += [
+                f"{side.upper()} ENGINE OUT"
+                for side in ("left", "right")
+                if self.info[f"engine_failed_{side}"] > 0.5
+            ]
         return " | ".join(parts)
 
     def close(self, ok: bool = True) -> None:
