@@ -1,7 +1,7 @@
 """Seeded evaluation of policies on the functional core, against three baselines.
 
-Every episode is flown to the time limit in one jitted program (a ``vmap`` over episodes of a
-``lax.scan`` over steps), the policy inside it. The baselines:
+Every episode of every policy is flown to the time limit in one jitted program (a ``vmap`` over
+policies and episodes of a ``lax.scan`` over steps), the policies inside it. The baselines:
 
 - ``zero``: zero action, the controls held at their trim (with the SCAS on, it holds attitude);
 - ``random``: uniform random actions over the action space, a new one every step;
@@ -182,24 +182,47 @@ def evaluate(
     traces: int = 4,
 ) -> Flown:
     """Fly ``episodes`` seeded episodes of ``policy`` to the time limit; one jitted program."""
+    return evaluate_all(env, [policy], episodes, seed, params, traces)[0]
+
+
+def evaluate_all(
+    env: XV15FunctionalEnv,
+    policies: list[Policy],
+    episodes: int = 100,
+    seed: int = 0,
+    params: EnvParams | None = None,
+    traces: int = 4,
+) -> list[Flown]:
+    """Fly the same ``episodes`` seeded episodes with each of ``policies`` to the time limit,
+    all in one jitted program (a ``vmap`` over policy and episode of a ``lax.scan`` over
+    steps): each step computes every policy's action and flies the episode's own. The
+    policies cost little beside the aircraft, and the program's compile, which is most of an
+    evaluation's time, is made once instead of once per policy. Episode ``i`` of every policy
+    has the same start, perturbation and draws as ``evaluate`` gives it alone."""
     params = env.default_params if params is None else params
     n_steps = int(params.max_steps_in_episode)
+    n_pol = len(policies)
+    if n_pol == 0:
+        raise ValueError("evaluate_all: no policies")
     _, st0 = jax.eval_shape(env.reset_env, jax.random.PRNGKey(0), params)
     _, _, _, _, info0 = jax.eval_shape(
         env.step_env, jax.random.PRNGKey(0), st0, jnp.zeros(env.num_actions), params
     )
     names = sorted(k for k in info0 if k not in ("terminated", "truncated", "reason", "discount"))
 
-    def episode(key):
+    def episode(which, key):
         k_reset, k_pol, k_run = rng.split(key, 3)
         obs, st = env.reset_env(k_reset, params)
-        ps = policy.init(k_pol, st, params)
+        ps = tuple(pol.init(k_pol, st, params) for pol in policies)
         zero = {m: jnp.zeros(()) for m in names}
 
         def body(carry, k):
             obs, st, ps, alive, ret, reason, last = carry
             ka, ks = rng.split(k)
-            ps2, a = policy.act(ps, ka, obs, st, params)
+            acted = [pol.act(q, ka, obs, st, params) for pol, q in zip(policies, ps, strict=True)]
+            ps2 = tuple(q for q, _ in acted)
+            actions = jnp.stack([jnp.asarray(a, jnp.float32) for _, a in acted])
+            a = actions[0] if n_pol == 1 else actions[which]
             obs2, st2, r, done, info = env.step_env(ks, st, a, params)
             m = {n: jnp.where(alive, info[n], last[n]) for n in names}
             ret = ret + jnp.where(alive, r, 0.0)
@@ -218,15 +241,23 @@ def evaluate(
         return ret, length, reason, {n: jnp.mean(ms[n]) for n in names}, last, ms
 
     keys = rng.split(jax.random.PRNGKey(seed), episodes)
-    ret, length, reason, means, finals, ms = jax.jit(jax.vmap(episode))(keys)
-    return Flown(
-        returns=np.asarray(ret),
-        lengths=np.asarray(length),
-        reasons=np.asarray(reason),
-        metric_means={k: np.asarray(v) for k, v in means.items()},
-        metric_finals={k: np.asarray(v) for k, v in finals.items()},
-        traces={k: np.asarray(v[:traces]) for k, v in ms.items()},
+    which = jnp.repeat(jnp.arange(n_pol, dtype=jnp.int32), episodes)
+    all_keys = jnp.tile(keys, (n_pol,) + (1,) * (keys.ndim - 1))
+    out = jax.jit(jax.vmap(episode))(which, all_keys)
+    ret, length, reason, means, finals, ms = jax.tree_util.tree_map(
+        lambda v: np.asarray(v).reshape((n_pol, episodes) + v.shape[1:]), out
     )
+    return [
+        Flown(
+            returns=ret[j],
+            lengths=length[j],
+            reasons=reason[j],
+            metric_means={k: v[j] for k, v in means.items()},
+            metric_finals={k: v[j] for k, v in finals.items()},
+            traces={k: v[j, :traces] for k, v in ms.items()},
+        )
+        for j in range(n_pol)
+    ]
 
 
 def summary(f: Flown, params: EnvParams) -> dict:
@@ -344,10 +375,9 @@ def compare(
         pols += [Zero(env.num_actions), Random(env.num_actions)]
         if policy.env_id == "XV15-Helo-v0":
             pols.append(ClassicalHover(env, params))
-    flown = {}
-    # One policy's episodes take up to a minute (compile and fly): a count per policy.
-    with progress().bar(len(pols), f"{episodes} episodes each", unit="pilot") as bar:
-        for pol in pols:
-            flown[pol.name] = evaluate(env, pol, episodes, seed, params)
-            bar.update()
+    # One program flies every pilot's episodes (its compile is most of the time).
+    with progress().bar(1, f"{episodes} episodes each of {len(pols)} pilots", unit="run") as bar:
+        runs = evaluate_all(env, pols, episodes, seed, params)
+        bar.update()
+    flown = {pol.name: f for pol, f in zip(pols, runs, strict=True)}
     return {n: summary(f, params) for n, f in flown.items()}, flown, params
