@@ -349,3 +349,25 @@ def test_the_committed_environment_manuals_are_current():
 
     doc = Path(__file__).resolve().parents[2] / "docs" / "environments.md"
     assert doc.read_text(encoding="utf-8") == all_manuals()
+
+
+@pytest.mark.parametrize("env_id", xv15gym.ENV_IDS)
+def test_observations_and_rewards_stay_float32_in_a_process_with_x64_on(env_id):
+    # After a trim in the same process (x64 on), the envs keep their float32 observations,
+    # rewards and state, as the RL libraries' float32 buffers expect (traced only).
+    import jax
+    import jax.numpy as jnp
+
+    from xv15gym.envs.make import make_env
+
+    with jax.enable_x64(True):
+        core = make_env(env_id)
+        params = core.default_params
+        key = jax.random.PRNGKey(0)
+        obs, st = jax.eval_shape(core.reset_env, key, params)
+        obs2, st2, reward, _, _ = jax.eval_shape(
+            core.step_env, key, st, jnp.zeros(core.num_actions, jnp.float32), params
+        )
+    assert obs.dtype == obs2.dtype == reward.dtype == jnp.float32
+    wide = [a for a in jax.tree_util.tree_leaves(st2) if a.dtype == jnp.float64]
+    assert not wide

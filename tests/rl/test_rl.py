@@ -116,17 +116,19 @@ def test_jax_native_ppo_trains_and_exports_a_policy():
     from xv15gym.rl.train_jax import train_ppo
 
     seen = []
-    pol, hist = train_ppo(
-        "XV15-Helo-v0",
-        {"episode_s": 2.0},
-        total_timesteps=2 * 64 * 16,
-        num_envs=64,
-        num_steps=16,
-        num_minibatches=4,
-        eval_every=64 * 16,
-        eval_episodes=4,
-        progress=lambda s, r, n: seen.append(s),
-    )
+    # In a process with x64 on (after a trim, say): the trainer keeps rejax in float32.
+    with jax.enable_x64(True):
+        pol, hist = train_ppo(
+            "XV15-Helo-v0",
+            {"episode_s": 2.0},
+            total_timesteps=2 * 64 * 16,
+            num_envs=64,
+            num_steps=16,
+            num_minibatches=4,
+            eval_every=64 * 16,
+            eval_episodes=4,
+            progress=lambda s, r, n: seen.append(s),
+        )
     assert hist["env_steps"] == [1024, 2048] and len(hist["mean_return"]) == 2
     assert seen == [1024, 2048]
     assert np.asarray(pol.act(jnp.zeros(17))).shape == (4,)

@@ -16,6 +16,7 @@ does).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any
@@ -26,6 +27,19 @@ import numpy as np
 
 from xv15gym.envs.make import make_env
 from xv15gym.rl.policy import MLPPolicy
+
+
+def _float32(fn):
+    """Run ``fn`` with JAX's float32 default even in a process that has x64 on (after a trim,
+    say): rejax casts observations to Python's ``float`` (float64 under x64), which breaks its
+    float32 normalisation state; the env and the policy are float32 by design."""
+
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        with jax.enable_x64(False):
+            return fn(*args, **kwargs)
+
+    return wrapped
 
 
 def _rejax():
@@ -40,6 +54,7 @@ def _rejax():
     return rejax, rejax_evaluate
 
 
+@_float32
 def train_ppo(
     env_id: str = "XV15-Helo-v0",
     env_kwargs: dict | None = None,
@@ -184,6 +199,7 @@ def export_actor(
     )
 
 
+@_float32
 def throughput(
     env_id: str = "XV15-Helo-v0", num_envs: int = 2048, iterations: int = 5, **ppo: Any
 ) -> dict[str, float]:
