@@ -71,6 +71,10 @@ _ENVELOPE_SCHEMA: dict[str, dict[str, Any]] = {
         "rotor_rpm_max_fraction": 1.0,
         "power_available_factor_max": 1.0,
     },
+    "stall_warning": {
+        "alpha_margin_deg": 1.0,
+        "cas_min_kt": 1.0,
+    },
     "touchdown": {
         "sink_rate_fpm_max": 1.0,
         "ground_speed_kt_max": 1.0,

@@ -371,3 +371,36 @@ def test_observations_and_rewards_stay_float32_in_a_process_with_x64_on(env_id):
     assert obs.dtype == obs2.dtype == reward.dtype == jnp.float32
     wide = [a for a in jax.tree_util.tree_leaves(st2) if a.dtype == jnp.float64]
     assert not wide
+
+
+def test_the_stall_warning_sounds_near_the_wings_cl_max_in_the_air_only():
+    import math
+
+    import jax.numpy as jnp
+
+    from control_design.envelope import stall_alpha_deg
+    from xv15gym.demo import load_envelope
+    from xv15gym.envs.envelope import limits_from_envelope, stall_warning
+    from xv15gym.model import units as U
+    from xv15gym.model.params import load_params
+
+    p = load_params()
+    lim = limits_from_envelope(load_envelope(), wing=p.t_wing)
+    margin_deg = load_envelope()["stall_warning"]["alpha_margin_deg"]
+    f = jnp.float32
+    for nac, flap in ((0.0, 0.0), (30.0, 20.0), (60.0, 40.0), (90.0, 40.0)):
+        a_stall = stall_alpha_deg(p, nac, flap)  # the envelope's, off the same table
+        nac_r, flap_r = f(math.radians(nac)), f(math.radians(flap))
+
+        def warn(alpha_deg, cas_kt=150.0, airborne=True, nac_r=nac_r, flap_r=flap_r):
+            w, m = stall_warning(
+                lim, f(math.radians(alpha_deg)), f(cas_kt * U.KT), nac_r, flap_r, airborne
+            )
+            return bool(w), math.degrees(float(m))
+
+        assert warn(a_stall - margin_deg - 0.3)[0] is False
+        on, m = warn(a_stall - margin_deg + 0.3)
+        assert on and m == pytest.approx(margin_deg - 0.3, abs=1e-3)
+        assert warn(a_stall + 5.0)[0] is True  # past the stall it goes on sounding
+        assert warn(a_stall + 5.0, cas_kt=30.0)[0] is False  # the rotors carry the weight
+        assert warn(a_stall + 5.0, airborne=False)[0] is False

@@ -146,3 +146,25 @@ def test_unknown_starts_are_refused_and_library_entries_accepted():
     assert e.start_names == ["ground", "airplane_n0_180kt_1500ft_13000lb"]
     with pytest.raises(ValueError, match="frame_hz"):
         gym.make(ID, frame_hz=5.0)
+
+
+def test_a_pull_up_from_cruise_meets_the_stall_after_its_warning(env):
+    # Full aft stick at 200 KCAS in airplane mode: the wing reaches its CL max (GTRS table,
+    # 16 deg flaps up) in about a second of a 4 g pull, and the warning sounds first, within
+    # its 2 deg margin; past the CL max the load factor falls off although alpha rises.
+    a = _hold(env, "cruise")
+    first = _fly(env, a, 0.02)[-1]
+    assert first["stall_warning"] == 0.0 and first["stall_margin_deg"] > 10.0
+    a[0] = -1.0  # stick full aft
+    infos = _fly(env, a, 2.0)
+    warn = [i["stall_warning"] > 0.5 for i in infos]
+    margin = np.array([i["stall_margin_deg"] for i in infos])
+    nz = np.array([i["nz_g"] for i in infos])
+    on = warn.index(True)
+    assert 0.0 < margin[on] <= 2.0  # the warning before the stall
+    assert np.all(margin[:on] > 2.0)
+    stalled = int(np.argmax(margin < 0.0))
+    assert margin[stalled] < 0.0 and stalled > on
+    assert nz.max() > 3.0
+    # The lift's peak is at the CL max, not deeper into the stall.
+    assert margin[int(np.argmax(nz))] > -1.0

@@ -259,7 +259,7 @@ def test_tab_moves_on_to_the_next_start_and_r_resets_to_it(pg):
         pg.display.init()
 
 
-def test_an_engine_failed_by_the_keywords_shows_on_the_display():
+def test_an_engine_failure_and_the_stall_warning_show_on_the_display():
     # A failure the instructor did not give (the env's engine_failure keywords) reaches the
     # display's message through the step's info, as Ctrl+1/Ctrl+2's failures do.
     opts = PlayOptions(
@@ -281,5 +281,9 @@ def test_an_engine_failed_by_the_keywords_shows_on_the_display():
         assert session.info["engine_failed_left"] == 0.0
         assert "RIGHT ENGINE OUT" in session._message(False)
         assert "LEFT ENGINE OUT" not in session._message(False)
+        # The stall warning of the step's info (envs.envelope.stall_warning) shows the same way.
+        assert session.info["stall_warning"] == 0.0 and "STALL" not in session._message(False)
+        session.info = {**session.info, "stall_warning": 1.0}
+        assert "STALL" in session._message(False)
     finally:
         session.close()

@@ -359,8 +359,9 @@ def make_params(env_id: str, **kwargs: Any) -> EnvParams:
     starts = _starts(env_id, kw)
     z, pv, acc = _library().arrays(starts)
     steps = max(1, int(round(episode / (rep * sim.dt))))
+    ac = aircraft()
     return EnvParams(
-        aircraft=aircraft(),
+        aircraft=ac,
         starts=StartSet(
             z=jnp.asarray(z, F32), pv=jnp.asarray(pv, F32), accel=jnp.asarray(acc, F32)
         ),
@@ -373,7 +374,7 @@ def make_params(env_id: str, **kwargs: Any) -> EnvParams:
         height_agl=jnp.asarray(h, F32),
         engine_failed=jnp.asarray(failed, F32),
         engine_failure_time=jnp.asarray(t_fail, F32),
-        limits=limits_from_envelope(_envelope(), F32),
+        limits=limits_from_envelope(_envelope(), F32, ac.t_wing),
         task=_task_params(task, kw),
         max_steps_in_episode=jnp.asarray(steps, jnp.int32),
         action_repeat=rep,

@@ -21,7 +21,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from xv15gym.envs.envelope import corridor_band, envelope_exceeded
+from xv15gym.envs.envelope import corridor_band, envelope_exceeded, stall_warning
 from xv15gym.model import rng
 from xv15gym.model import units as U
 from xv15gym.model.engine import rotor_speed_reference
@@ -810,6 +810,15 @@ class FreeTask(Task):
             engine_failed_left=state.atmosphere.engine_failed[0],
             engine_failed_right=state.atmosphere.engine_failed[1],
         )
+        warn, margin = stall_warning(
+            params.limits,
+            o.alpha,
+            x.sensors[SENSORS.index["cas"]],
+            x.nacelle,
+            x.flap,
+            o.weight_on_wheels <= 0.0,
+        )
+        row.update(stall_warning=warn.astype(x.gear.dtype), stall_margin_deg=jnp.degrees(margin))
         return row
 
 
@@ -843,6 +852,8 @@ FREE_EXTRA = [
     ("crash_code", "the latched crash (model.contact.CRASH_REASONS), 0 none"),
     ("engine_failed_left", "1 once the left engine has failed this episode"),
     ("engine_failed_right", "1 once the right engine has failed this episode"),
+    ("stall_warning", "1 while the stall warning sounds (envs.envelope.stall_warning)"),
+    ("stall_margin_deg", "angle of attack below the wing's CL max (GTRS table), deg"),
 ]
 
 
