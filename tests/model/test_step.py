@@ -430,25 +430,52 @@ def descent_sim(trimmer):
     return sim_state(tr, F32)
 
 
+def _descent_reference(jit_step, params32, x0, c, env, key):
+    """20 substeps of RK4 over 2 s from the descent trim: the state and its motion."""
+    fine, info = fly(
+        jit_step, params32, x0, c, env, key, n=100, config=SimConfig(substeps=20, stages=4)
+    )
+    assert not bool(info.diverged)
+    ref = motion(fine)
+    assert ref["theta"] < -5.0  # a real transient, not a trim hold
+    return fine, ref
+
+
+def _assert_close_to_the_reference(jit_step, params32, x0, c, env, key, cfg, fine, ref):
+    x, info = fly(jit_step, params32, x0, c, env, key, n=100, config=cfg)
+    assert not bool(info.diverged)
+    assert abs(motion(x)["theta"] - ref["theta"]) < 0.01
+    assert np.max(np.abs(np.asarray(x.vel_body) - np.asarray(fine.vel_body))) < 0.005
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "cfg",
+    [SimConfig(stages=3), SimConfig(stages=4), SimConfig(substeps=5)],
+    ids=["3-stages", "4-stages", "5-substeps"],
+)
+def test_stiff_inflow_in_a_descent_with_the_other_step_options(
+    params32, descent_sim, jit_step, env, key, cfg
+):
+    """The descent of the test below with 3 and 4 stages and 5 substeps (4 ms): each within
+    0.01 deg of pitch and 0.005 m/s of 20 substeps of RK4 after 2 s."""
+    x0, c = descent_sim
+    fine, ref = _descent_reference(jit_step, params32, x0, c, env, key)
+    _assert_close_to_the_reference(jit_step, params32, x0, c, env, key, cfg, fine, ref)
+
+
 def test_stiff_inflow_in_a_descent_is_integrated_accurately(
     params32, descent_sim, jit_step, env, key
 ):
     """From the 80-kt descent trim (the airframe diverges slowly in pitch, more than 5 deg in
-    2 s): the default step (one 20 ms Lawson step of 2 stages), 3 and 4 stages and 5 substeps
-    (4 ms) stay within 0.01 deg of pitch and 0.005 m/s of 20 substeps of RK4 over 2 s; the real
-    blades at their 10 ms steps within 0.05 deg of their own 1 ms steps. The stiff inflow here
-    is beyond plain RK4's stability limit at 4 ms (module notes of ``integrate``)."""
+    2 s): the default step (one 20 ms Lawson step of 2 stages) stays within 0.01 deg of pitch
+    and 0.005 m/s of 20 substeps of RK4 over 2 s (the other step options: the slow test below);
+    the real blades at their 10 ms steps within 0.05 deg of their own 1 ms steps. The stiff
+    inflow here is beyond plain RK4's stability limit at 4 ms (module notes of
+    ``integrate``)."""
     x0, c = descent_sim
-    fine_cfg = SimConfig(substeps=20, stages=4)
-    fine, info = fly(jit_step, params32, x0, c, env, key, n=100, config=fine_cfg)
-    assert not bool(info.diverged)
-    ref = motion(fine)
-    assert ref["theta"] < -5.0  # a real transient, not a trim hold
-    for cfg in (DEFAULT_CONFIG, SimConfig(stages=3), SimConfig(stages=4), SimConfig(substeps=5)):
-        x, info = fly(jit_step, params32, x0, c, env, key, n=100, config=cfg)
-        assert not bool(info.diverged)
-        assert abs(motion(x)["theta"] - ref["theta"]) < 0.01
-        assert np.max(np.abs(np.asarray(x.vel_body) - np.asarray(fine.vel_body))) < 0.005
+    fine, ref = _descent_reference(jit_step, params32, x0, c, env, key)
+    _assert_close_to_the_reference(jit_step, params32, x0, c, env, key, DEFAULT_CONFIG, fine, ref)
     fine_real, _ = fly(
         jit_step, params32, x0, c, env, key, n=100, config=replace(REAL_BLADES, substeps=20)
     )
