@@ -329,9 +329,10 @@ def test_the_corridor_band_interpolates_the_envelope_file():
     from xv15gym.demo import load_envelope
     from xv15gym.envs.envelope import corridor_band, limits_from_envelope
     from xv15gym.model import units as U
+    from xv15gym.model.params import load_params
 
     data = load_envelope()
-    lim = limits_from_envelope(data)
+    lim = limits_from_envelope(data, load_params().t_wing)
     cor = data["corridor"]
     for deg in (0.0, 7.5, 30.0, 62.0, 77.0, 88.0, 90.0, 95.0):
         lo, hi = corridor_band(lim, jnp.float32(np.radians(deg)))
@@ -385,7 +386,7 @@ def test_the_stall_warning_sounds_near_the_wings_cl_max_in_the_air_only():
     from xv15gym.model.params import load_params
 
     p = load_params()
-    lim = limits_from_envelope(load_envelope(), wing=p.t_wing)
+    lim = limits_from_envelope(load_envelope(), p.t_wing)
     margin_deg = load_envelope()["stall_warning"]["alpha_margin_deg"]
     f = jnp.float32
     for nac, flap in ((0.0, 0.0), (30.0, 20.0), (60.0, 40.0), (90.0, 40.0)):

@@ -155,6 +155,15 @@ def _hold(dead: Array, x: State, xn: State) -> State:
     return unravel(jnp.where(dead, fx, ravel_pytree(xn)[0]))
 
 
+def fail_engines(state: EnvState, failed: Array) -> EnvState:
+    """``state`` with the engines of ``failed`` (left, right; 1 failed) failed as well, latched:
+    an engine once failed stays failed to the episode's end."""
+    atm = state.atmosphere
+    return replace(
+        state, atmosphere=replace(atm, engine_failed=jnp.maximum(atm.engine_failed, failed))
+    )
+
+
 def _select(done: Array, a, b):
     """Leaves of ``a`` where ``done``, of ``b`` elsewhere."""
     return jax.tree_util.tree_map(lambda u, v: jnp.where(done, u, v), a, b)
@@ -292,10 +301,9 @@ class XV15FunctionalEnv:
         p = self.aircraft(state, params)
 
         keep = self.task.uses_step_info
-        # The episode's engine failures once their time has come, latched.
+        # The episode's engine failures once their time has come.
         due = (sim_time(state.sim) >= params.engine_failure_time).astype(dt)
-        failed = jnp.maximum(state.atmosphere.engine_failed, due * params.engine_failed)
-        atmosphere = replace(state.atmosphere, engine_failed=failed)
+        atmosphere = fail_engines(state, due * params.engine_failed).atmosphere
 
         def one(carry, k):
             x, dead, _, _ = carry

@@ -69,15 +69,11 @@ def stall_alpha_table(wing: Table, dtype=jnp.float32) -> Table:
     )
 
 
-def limits_from_envelope(data: dict, dtype=jnp.float32, wing: Table | None = None) -> Limits:
-    """:class:`Limits` from the envelope file's content (``demo.load_envelope``); ``wing``: the
-    aircraft's wing table for the stall warning (default: the bundled aircraft's)."""
+def limits_from_envelope(data: dict, wing: Table, dtype=jnp.float32) -> Limits:
+    """:class:`Limits` from the envelope file's content (``demo.load_envelope``) and the
+    aircraft's wing table (``Params.t_wing``, for the stall warning)."""
     cor, lim, sw = data["corridor"], data["limits"], data["stall_warning"]
     f = lambda v: jnp.asarray(np.asarray(v, dtype=np.float64), dtype)  # noqa: E731
-    if wing is None:
-        from xv15gym.model.params import load_params
-
-        wing = load_params(dtype=dtype).t_wing
     return Limits(
         bank=f(math.radians(lim["bank_deg_max"])),
         pitch=f(math.radians(lim["pitch_deg_max"])),

@@ -22,7 +22,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from xv15gym.display import Readout
-from xv15gym.envs.core import REASONS, EnvParams, EnvState, XV15FunctionalEnv
+from xv15gym.envs.core import REASONS, EnvParams, EnvState, XV15FunctionalEnv, fail_engines
 from xv15gym.envs.envelope import corridor_band
 from xv15gym.envs.make import ENGINE_FAILURES, make_env
 from xv15gym.model import rng
@@ -145,14 +145,9 @@ class Programs:
         self.readout = jax.jit(lambda flat, cfg: readout(self.unravel(flat), full(cfg)))
         self.trim = jax.jit(lambda flat: self.unravel(flat).trim)
 
-        def fail(flat, failed):
-            st = self.unravel(flat)
-            now = jnp.maximum(st.atmosphere.engine_failed, failed)
-            return ravel_pytree(replace(st, atmosphere=replace(st.atmosphere, engine_failed=now)))[
-                0
-            ]
-
-        self.fail = jax.jit(fail)
+        self.fail = jax.jit(
+            lambda flat, failed: ravel_pytree(fail_engines(self.unravel(flat), failed))[0]
+        )
 
 
 _PROGRAMS: dict = {}

@@ -374,7 +374,7 @@ def make_params(env_id: str, **kwargs: Any) -> EnvParams:
         height_agl=jnp.asarray(h, F32),
         engine_failed=jnp.asarray(failed, F32),
         engine_failure_time=jnp.asarray(t_fail, F32),
-        limits=limits_from_envelope(_envelope(), F32, ac.t_wing),
+        limits=limits_from_envelope(_envelope(), ac.t_wing, F32),
         task=_task_params(task, kw),
         max_steps_in_episode=jnp.asarray(steps, jnp.int32),
         action_repeat=rep,

@@ -777,6 +777,7 @@ class FreeTask(Task):
         lo, hi = corridor_band(params.limits, x.nacelle)
         lim = jnp.stack([p.elevator_limit, p.aileron_limit, p.rudder_limit])
         surf = x.surfaces / lim
+        airborne = o.weight_on_wheels <= 0.0
         row.update(
             alpha_deg=jnp.degrees(o.alpha),
             beta_deg=jnp.degrees(o.beta),
@@ -803,9 +804,9 @@ class FreeTask(Task):
             lever=c.collective,
             brake=c.brake,
             # In the air only (on the ground with the lever down the rotor runs slow).
-            envelope_exceeded=(
-                envelope_exceeded(p, x, params.limits) & (o.weight_on_wheels <= 0.0)
-            ).astype(x.gear.dtype),
+            envelope_exceeded=(envelope_exceeded(p, x, params.limits) & airborne).astype(
+                x.gear.dtype
+            ),
             crash_code=x.crash,
             engine_failed_left=state.atmosphere.engine_failed[0],
             engine_failed_right=state.atmosphere.engine_failed[1],
@@ -816,7 +817,7 @@ class FreeTask(Task):
             x.sensors[SENSORS.index["cas"]],
             x.nacelle,
             x.flap,
-            o.weight_on_wheels <= 0.0,
+            airborne,
         )
         row.update(stall_warning=warn.astype(x.gear.dtype), stall_margin_deg=jnp.degrees(margin))
         return row

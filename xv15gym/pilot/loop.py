@@ -511,11 +511,12 @@ class Session:
             parts.append("PAUSED")
         if self.inputs is not None and self.inputs.warning:
             parts.append(self.inputs.warning)
-        if self.info is not None and self.info["stall_warning"] > 0.5:
-            parts.append("STALL")
-        if self.info is not None and self.info["envelope_exceeded"] > 0.5:
-            parts.append("ENVELOPE")
-        if self.info is not None:  # failed by the instructor or by the env's keywords
+        if self.info is not None:
+            if self.info["stall_warning"] > 0.5:
+                parts.append("STALL")
+            if self.info["envelope_exceeded"] > 0.5:
+                parts.append("ENVELOPE")
+            # Failed by the instructor or by the env's keywords.
             parts += [
                 f"{side.upper()} ENGINE OUT"
                 for side in ("left", "right")

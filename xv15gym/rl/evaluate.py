@@ -222,7 +222,7 @@ def evaluate_all(
             acted = [pol.act(q, ka, obs, st, params) for pol, q in zip(policies, ps, strict=True)]
             ps2 = tuple(q for q, _ in acted)
             actions = jnp.stack([jnp.asarray(a, jnp.float32) for _, a in acted])
-            a = actions[0] if n_pol == 1 else actions[which]
+            a = actions[which]
             obs2, st2, r, done, info = env.step_env(ks, st, a, params)
             m = {n: jnp.where(alive, info[n], last[n]) for n in names}
             ret = ret + jnp.where(alive, r, 0.0)
