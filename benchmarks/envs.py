@@ -60,8 +60,10 @@ def vector_env(sizes=(1, 64, 1024, 4096), quick: bool = False, env_id: str = ENV
         venv = gym.make_vec(env_id, num_envs=nb)
         venv.reset(seed=0)
         a = np.zeros(venv.action_space.shape, np.float32)
-        venv.step(a)
-        per_block = max(3, int((10 if quick else 40) * 64 / max(nb, 64)))
+        for _ in range(3):  # the compile, then the allocator's first large buffers
+            venv.step(a)
+        # At least 10 steps a block: at N = 4096 a step takes 35-60 ms on a shared host.
+        per_block = max(3 if quick else 10, int((10 if quick else 40) * 64 / max(nb, 64)))
         blocks = []
         for _ in range(5):
             t = time.perf_counter()

@@ -11,6 +11,8 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 import gymnasium as gym
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -20,6 +22,7 @@ import xv15gym
 from xv15gym.envs.core import REASON
 from xv15gym.envs.gym_env import XV15Env, compiled
 from xv15gym.envs.vector import XV15VectorEnv
+from xv15gym.model.pytree import replace
 
 IDS = list(xv15gym.ENV_IDS)
 # The options each id is checked with besides its defaults.
@@ -167,6 +170,49 @@ def test_next_step_autoreset_resets_on_the_step_after_the_end():
     assert np.all(r == 0.0) and not (term.any() or trunc.any())
     assert np.all(info["time_s"] == 0.0)
     assert venv.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("same_step", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_a_few_resets_by_gather_equal_every_envs_reset_and_select(same_step):
+    # Three of four envs reset: gathered (the default capacity, here 4: the program the
+    # tests above compiled) and by the full masked reset (capacity 2) the results are the
+    # same; the other env's row is the plain step's (the same program with no env to reset).
+    # Same-step mode shares the code: slow, for its compiles.
+    from xv15gym.envs.vector import _batched, reset_capacity
+
+    n = 4
+    venv = XV15VectorEnv(n, "XV15-Helo-v0", episode_s=0.6)
+    venv.reset(seed=3)
+    states, keys = venv._states, venv._keys
+    mask = np.zeros(n, bool)
+    mask[[0, 1, 3]] = True
+    a = np.random.default_rng(1).uniform(-0.5, 0.5, (n, 4)).astype(np.float32)
+    if same_step:
+        # Three episodes reach their time limit this step.
+        last = venv._c.params.max_steps_in_episode - 1
+        states = replace(states, steps=jnp.where(mask, last, states.steps))
+        ends = jnp.zeros(n, bool)
+    else:
+        ends = jnp.asarray(mask)
+
+    def run(capacity):
+        fns = _batched(venv._c, same_step, capacity)
+        return fns["step"](states, keys, jnp.asarray(a), ends)
+
+    assert reset_capacity(n) == 4
+    sparse, dense = run(reset_capacity), run(lambda n: 2)
+    # Equal to float32 rounding (the two programs fuse differently).
+    leaves = jax.tree_util.tree_leaves
+    for u, v in zip(leaves(sparse), leaves(dense), strict=True):
+        np.testing.assert_allclose(np.asarray(u), np.asarray(v), rtol=1e-5, atol=1e-6)
+    out, final = np.asarray(sparse[2]), np.asarray(sparse[3])
+    if same_step:
+        np.testing.assert_array_equal(out[~mask], final[~mask])  # the step's own rows
+        assert np.all(final[mask, -1] > 0.0)  # the final rows: the ended episodes' clocks
+    else:
+        plain = _batched(venv._c, False)["step"](states, keys, jnp.asarray(a), ends & False)
+        np.testing.assert_allclose(out[~mask], np.asarray(plain[2])[~mask], rtol=1e-5, atol=1e-6)
+    assert np.all(out[mask, -1] == 0.0) and np.all(out[~mask, -1] > 0.0)
 
 
 def test_same_step_autoreset_gives_the_final_observation_in_info():

@@ -2,8 +2,10 @@
 
 Registered as each id's ``vector_entry_point``, so ``gym.make_vec("XV15-Helo-v0", num_envs=N)``
 builds it (keywords go to the task, as for ``gym.make``). The episode states stay on the device
-between steps; one call steps all N aircraft and resets the finished ones with a masked reset,
-inside the same jitted program (a reset is computed only on steps where some env needs one).
+between steps; one call steps all N aircraft and resets the finished ones inside the same jitted
+program. A reset is computed only on steps where some env needs one, and only for those envs
+while they are few (``reset_capacity``: gathered, reset and scattered back); when more end
+together, every env's reset is computed and selected.
 
 Autoreset (``metadata["autoreset_mode"]``, chosen with ``autoreset_mode=``):
 
@@ -165,14 +167,20 @@ class XV15VectorEnv(gym.vector.VectorEnv):
         return self._display.rgb(readout_of(self._fns["readout"](first)))
 
 
-def _batched(c, same_step: bool) -> dict:
+def reset_capacity(num_envs: int) -> int:
+    """How many envs one step resets by gathering them (more are reset by a reset of every
+    env and a select): a sixteenth of the batch, at least 8."""
+    return min(num_envs, max(8, num_envs // 16))
+
+
+def _batched(c, same_step: bool, capacity=reset_capacity) -> dict:
     """The batched reset and step of a :class:`gym_env.Compiled` configuration, bound to its
     configuration vector (the jitted programs are made once per configuration structure and
-    mode, as the single env's are)."""
+    mode, as the single env's are). ``capacity(num_envs)``: :func:`reset_capacity`."""
     progs = c.programs
-    fns = progs.batched.get(same_step)
+    fns = progs.batched.get((same_step, capacity))
     if fns is None:
-        fns = progs.batched[same_step] = _make_batched(progs, same_step)
+        fns = progs.batched[same_step, capacity] = _make_batched(progs, same_step, capacity)
     cfg = c.cfg
     return {
         "reset": lambda keys: fns["reset"](keys, cfg),
@@ -181,7 +189,7 @@ def _batched(c, same_step: bool) -> dict:
     }
 
 
-def _make_batched(progs, same_step: bool) -> dict:
+def _make_batched(progs, same_step: bool, capacity) -> dict:
     from xv15gym.envs.gym_env import readout
 
     core = progs.core
@@ -214,43 +222,53 @@ def _make_batched(progs, same_step: bool) -> dict:
 
     n_obs = core.observation_space().shape[0]
 
+    def reset_where(mask, keys_from, carry, params, keep):
+        """``carry`` = (states, keys, rows) with the envs of ``mask`` started anew from
+        ``keys_from``; ``keep(rows_reset, rows)`` chooses the columns the step keeps.
+
+        Up to ``capacity`` envs are reset by gathering them, resetting only those and
+        scattering them back; more than that (or all, as when every episode reaches its time
+        limit together) by a reset of every env and a select. A step with no env to reset
+        does neither (``lax.switch``: one branch runs)."""
+        n = mask.shape[0]
+        k = capacity(n)
+
+        def sparse(carry):
+            idx = jnp.nonzero(mask, size=k, fill_value=n)[0]  # n: no env (dropped below)
+            rows = carry[2][jnp.minimum(idx, n - 1)]
+            new = jax.vmap(reset_row, in_axes=(0, None))(keys_from[jnp.minimum(idx, n - 1)], params)
+            new = (*new[:2], keep(new[2], rows))
+            return jax.tree_util.tree_map(lambda u, v: u.at[idx].set(v, mode="drop"), carry, new)
+
+        def dense(carry):
+            new = jax.vmap(reset_row, in_axes=(0, None))(keys_from, params)
+            new = (*new[:2], keep(new[2], carry[2]))
+            return select(mask, new, carry)
+
+        count = jnp.sum(mask)
+        branch = jnp.where(count == 0, 0, jnp.where(count <= k, 1, 2))
+        return jax.lax.switch(branch, (lambda c: c, sparse, dense), carry)
+
     def step(states, keys, actions, autoreset, cfg):
         params = progs.params_of(cfg)
         step_all = jax.vmap(step_one, in_axes=(0, 0, 0, None))
-        reset_all = jax.vmap(reset_row, in_axes=(0, None))
         st, keys_s, obs, reward, info = step_all(states, keys, actions, params)
         out = jax.vmap(pack_one)(obs, reward, info, sim_time(st.sim))
         done = info["terminated"] | info["truncated"]
         if same_step:
-            # The finished envs start their next episode in this step.
-            def with_resets(args):
-                st, keys, out = args
-                st_r, keys_r, out_r = reset_all(keys, params)
-                # Gymnasium's same-step convention: the row (observation, info) is the new
-                # episode's; reward and the end flags are the step's.
-                out_r = out_r.at[:, n_obs : n_obs + 3].set(out[:, n_obs : n_obs + 3])
-                return select(done, st_r, st), select(done, keys_r, keys), select(done, out_r, out)
+            # The finished envs start their next episode in this step. Gymnasium's same-step
+            # convention: the row (observation, info) is the new episode's; reward and the
+            # end flags are the step's.
+            def keep(new, rows):
+                return new.at[:, n_obs : n_obs + 3].set(rows[:, n_obs : n_obs + 3])
 
-            final = out
-            st, keys_s, out = jax.lax.cond(
-                jnp.any(done), with_resets, lambda a: a, (st, keys_s, out)
-            )
-            return st, keys_s, out, final, jnp.zeros_like(done)
+            st2, keys2, out2 = reset_where(done, keys_s, (st, keys_s, out), params, keep)
+            return st2, keys2, out2, out, jnp.zeros_like(done)
 
         # NEXT_STEP: the envs that ended last step are reset now instead of stepped (their
         # keys advance as a single env's reset() advances its key).
-        def with_resets(args):
-            st, keys, out = args
-            st_r, keys_r, out_r = reset_all(keys_before, params)
-            return (
-                select(autoreset, st_r, st),
-                select(autoreset, keys_r, keys),
-                select(autoreset, out_r, out),
-            )
-
-        keys_before = keys
-        st, keys_s, out = jax.lax.cond(
-            jnp.any(autoreset), with_resets, lambda a: a, (st, keys_s, out)
+        st, keys_s, out = reset_where(
+            autoreset, keys, (st, keys_s, out), params, lambda new, rows: new
         )
         return st, keys_s, out, out, done & ~autoreset
 
