@@ -359,7 +359,11 @@ def _finish(
     if success and not converged:
         # CasADi's newton reports "success" after a NaN step (singular Jacobian) or when the
         # step norm stalls (abstolStep); say so rather than pass its word on.
-        message = f"{message}, but max|r| = {norm:.3g} > abstol = {abstol:.3g}"
+        message = (
+            f"{message}, but max|r| = {norm:.3g} > abstol = {abstol:.3g}"
+            if np.isfinite(norm)
+            else f"{message}, but the residual is not finite where it stopped (a singular step)"
+        )
     iterations = stats.get("iter_count")
     return RootResult(
         x=xv,

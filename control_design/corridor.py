@@ -30,6 +30,16 @@ CORRIDOR = [
     (0.0, 0.0, np.arange(130.0, 231.0, 5.0)),
 ]
 
+
+def flap_for_nacelle(nacelle_deg: float) -> float:
+    """The flap setting (deg) of a nacelle angle, as :data:`CORRIDOR` sets it (TM-81244
+    operating text): 40 deg at 60 deg nacelle and above, 20 deg below, 0 in airplane mode.
+    The default of ``xv15 trim`` and ``xv15 linearize`` and of the envelope's sweeps."""
+    if nacelle_deg >= 60.0:
+        return 40.0
+    return 20.0 if nacelle_deg > 0.0 else 0.0
+
+
 COLUMNS = [
     "nacelle_deg",
     "flap_deg",

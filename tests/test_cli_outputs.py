@@ -490,8 +490,25 @@ def test_every_option_has_help_with_its_unit_and_default():
             seen += 1
     assert seen > 50
     trim_help = sub.choices["trim"].format_help()
-    for shown in ("--flap-deg DEG", "(default: 40)", "--weight-lb LB", "--json"):
-        assert shown in trim_help, shown
+    for shown in ("--flap-deg DEG", "20 below", "--weight-lb LB", "--json"):
+        assert shown in " ".join(trim_help.split()), shown
+
+
+@pytest.mark.parametrize(
+    "argv, flap_deg",
+    [
+        (["--nacelle-deg", "0"], 0.0),  # airplane mode: flaps up, not the hover's 40
+        (["--nacelle-deg", "30"], 20.0),
+        (["--nacelle-deg", "60"], 40.0),
+        ([], 40.0),  # nacelle 90 by default
+        (["--nacelle-deg", "0", "--flap-deg", "20"], 20.0),  # given: as given
+    ],
+)
+def test_the_trims_flap_defaults_to_the_corridors_setting_for_the_nacelle(argv, flap_deg):
+    args = cli.build_parser().parse_args(["trim", "--airspeed-kt", "150", *argv])
+    (cond,) = cli._conditions(args)
+    assert cond.flap == pytest.approx(np.radians(flap_deg))
+    assert cli._condition_record(args, 150.0)["flap_deg"] == flap_deg
 
 
 def test_sim_is_described_as_what_it_does():

@@ -225,9 +225,11 @@ def _condition_args(ap: argparse.ArgumentParser, list_does: str) -> None:
     g.add_argument(
         "--flap-deg",
         type=_finite,
-        default=40.0,
+        default=None,
         metavar="DEG",
-        help="flap deflection, deg (the GTRS tables' settings: 0, 20, 40, 75)",
+        help="flap deflection, deg (the GTRS tables' settings: 0, 20, 40, 75); default: as "
+        "the corridor sweep sets it for the nacelle angle, 40 at 60 deg and above, 20 below, "
+        "0 at 0",
     )
     g.add_argument(
         "--weight-lb",
@@ -274,6 +276,15 @@ def _check_conditions(conds: list) -> None:
         raise ConditionError("; ".join(bad))
 
 
+def _flap_deg(args) -> float:
+    """``--flap-deg``, or the corridor's flap setting for ``--nacelle-deg`` where not given."""
+    if args.flap_deg is not None:
+        return args.flap_deg
+    from control_design.corridor import flap_for_nacelle
+
+    return flap_for_nacelle(args.nacelle_deg)
+
+
 def _conditions(args) -> list:
     """The trim conditions of the command line (SI), checked against the model's domain."""
     from control_design.trim import TrimCondition
@@ -283,7 +294,7 @@ def _conditions(args) -> list:
         TrimCondition(
             airspeed=v * U.KT,
             nacelle=math.radians(args.nacelle_deg),
-            flap=math.radians(args.flap_deg),
+            flap=math.radians(_flap_deg(args)),
             altitude=args.altitude_ft * U.FT,
             gamma=math.radians(args.gamma_deg),
             turn_rate=math.radians(args.turn_rate_deg_s),
@@ -333,7 +344,10 @@ def cmd_trim(args) -> int:
         print(dumps(recs[0] if len(recs) == 1 else recs))
     else:
         for s in recs:
-            head = f"{s['airspeed_kt']:6.1f} kt nacelle {s['nacelle_deg']:4.0f}: "
+            head = (
+                f"{s['airspeed_kt']:6.1f} kt nacelle {s['nacelle_deg']:4.0f} "
+                f"flap {s['flap_deg']:2.0f}: "
+            )
             if not s["converged"]:
                 print(head + f"NOT CONVERGED ({s['reason']})")
                 continue
@@ -439,7 +453,7 @@ def _condition_record(args, airspeed_kt: float) -> dict:
     return {
         "airspeed_kt": airspeed_kt,
         "nacelle_deg": args.nacelle_deg,
-        "flap_deg": args.flap_deg,
+        "flap_deg": _flap_deg(args),
         "weight_lb": args.weight_lb,
         "altitude_ft": args.altitude_ft,
         "gamma_deg": args.gamma_deg,
