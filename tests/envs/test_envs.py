@@ -75,6 +75,65 @@ def test_the_same_seed_gives_identical_rollouts_and_another_seed_does_not():
     assert not np.array_equal(a[1], c[1])
 
 
+def test_seeds_past_32_bits_give_other_episodes_and_small_seeds_keep_theirs():
+    from xv15gym.envs.gym_env import key_of_seed
+
+    np.testing.assert_array_equal(key_of_seed(7), jax.random.PRNGKey(7))
+    keys = {tuple(np.asarray(key_of_seed(s)).tolist()) for s in (0, 7, 2**32, 2**32 + 7, 2**64)}
+    assert len(keys) == 5
+    env = gym.make("XV15-Helo-v0")
+    o7, _ = env.reset(seed=7)
+    o_big, _ = env.reset(seed=2**32 + 7)
+    assert not np.allclose(o7, o_big)
+    with pytest.raises(ValueError):
+        key_of_seed(-1)
+
+
+def test_reset_info_has_the_step_infos_keys_and_a_vector_resets_too():
+    env = gym.make("XV15-Helo-v0")
+    _, info0 = env.reset(seed=0)
+    _, _, _, _, info1 = env.step(np.zeros(4, np.float32))
+    assert set(info0) == set(info1) and info0["time_s"] == 0.0
+    assert info0["position_error_m"] > 0.0  # the start's seeded offset
+    assert info1["time_s"] == 0.02  # to the microsecond, not float32's 0.0199999...
+    venv = XV15VectorEnv(3, "XV15-Helo-v0")
+    _, vinfo = venv.reset(seed=0)
+    np.testing.assert_allclose(vinfo["position_error_m"][0], info0["position_error_m"], 1e-5)
+
+
+def test_a_step_after_termination_repeats_the_end_with_a_warning():
+    env = gym.make("XV15-Helo-v0")
+    env.reset(seed=0)
+    down = np.array([0.0, 0.0, 0.0, -1.0], np.float32)  # lever full down: it sinks
+    for _ in range(1000):
+        obs, _, term, trunc, info = env.step(down)
+        if term or trunc:
+            break
+    assert term and info["reason"] in ("ground contact", "crash")
+    with pytest.warns(UserWarning, match="after the episode terminated"):
+        obs2, r2, term2, trunc2, info2 = env.step(down)
+    np.testing.assert_array_equal(obs2, obs)
+    assert (r2, term2, trunc2) == (0.0, True, False) and info2 == info
+    env.reset(seed=1)
+    assert not env.step(down)[2]  # flying again
+
+
+def test_a_pickled_env_flies_on_from_the_same_state():
+    import pickle
+
+    env = XV15Env("XV15-Helo-v0", wind_kt=5.0)
+    env.reset(seed=4)
+    a = np.array([0.1, -0.1, 0.0, 0.05], np.float32)
+    for _ in range(5):
+        env.step(a)
+    copy = pickle.loads(pickle.dumps(env))
+    for _ in range(5):
+        o1, r1, *_ = env.step(a)
+        o2, r2, *_ = copy.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2
+
+
 def test_step_and_reset_compile_once_per_configuration_structure():
     env = XV15Env("XV15-Helo-v0")
     progs = compiled("XV15-Helo-v0", {}).programs
@@ -213,6 +272,18 @@ def test_a_few_resets_by_gather_equal_every_envs_reset_and_select(same_step):
         plain = _batched(venv._c, False)["step"](states, keys, jnp.asarray(a), ends & False)
         np.testing.assert_allclose(out[~mask], np.asarray(plain[2])[~mask], rtol=1e-5, atol=1e-6)
     assert np.all(out[mask, -1] == 0.0) and np.all(out[~mask, -1] > 0.0)
+
+
+def test_make_vec_takes_gym_makes_max_episode_steps():
+    venv = gym.make_vec("XV15-Helo-v0", num_envs=2, max_episode_steps=3)
+    venv.reset(seed=0)
+    zeros = np.zeros((2, 4), np.float32)
+    truncs = [venv.step(zeros)[3].all() for _ in range(3)]
+    assert truncs == [False, False, True]
+    with pytest.raises(ValueError, match="not both"):
+        XV15VectorEnv(2, "XV15-Helo-v0", max_episode_steps=3, episode_s=1.0)
+    with pytest.raises(ValueError, match="max_episode_steps must be a positive integer"):
+        XV15VectorEnv(2, "XV15-Helo-v0", max_episode_steps=0)
 
 
 def test_same_step_autoreset_gives_the_final_observation_in_info():

@@ -46,6 +46,24 @@ def _hold(env, start: str) -> np.ndarray:
     )
 
 
+def test_the_first_observation_shows_the_start_controls_and_hold_action_holds_them(env):
+    # The control block of the first observation is the cockpit the start is flown with
+    # (before, it read zeros: lever down, flaps up, SCAS off), and hold_action() gives it.
+    n = len(ACTION_NAMES)
+    for start in ("ground", "hover", "conversion"):
+        obs, info = env.reset(seed=0, options={"start": start})
+        hand = _hold(env, start)
+        np.testing.assert_allclose(env.hold_action(), hand, atol=1e-6)
+        np.testing.assert_allclose(obs[-n:], hand, atol=1e-6)
+        assert set(info) == {"reason", "time_s"}  # the log's columns come with the first step
+    assert hand[3] > 0.3 and hand[5] > 0.5 and hand[8] == 1.0  # lever up, flaps down, SCAS
+
+
+def test_the_free_env_is_refused_by_make_vec_with_the_reason():
+    with pytest.raises(ValueError, match="XV15-Free-v0 is not batched"):
+        gym.make_vec(ID, num_envs=2)
+
+
 def _fly(env, a: np.ndarray, seconds: float):
     infos = []
     for _ in range(int(round(seconds / env.params.dt))):

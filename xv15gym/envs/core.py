@@ -268,14 +268,13 @@ class XV15FunctionalEnv:
         )
         target = self.task.target(k_target, x, params)
         x = perturb(k_pert, p, x, c, env, self.task.perturbation(i, params))
-        n_act = self.task.action_layout.size
         state = EnvState(
             sim=x,
             trim=c,
             mass=mass,
             atmosphere=env,
             target=target,
-            last_action=jnp.zeros(n_act, dt),
+            last_action=self.task.hold_action(c, params).astype(dt),
             steps=jnp.zeros((), jnp.int32),
             aux=jnp.zeros(self.task.aux_size, dt),
         )

@@ -90,6 +90,34 @@ def pack(obs, reward, info: dict, time, metric_names) -> jax.Array:
     return assemble([obs.astype(f), *(v.astype(f) for v in cols)])
 
 
+def key_of_seed(seed: int) -> jax.Array:
+    """The PRNG key of a Gymnasium seed, any non-negative integer: ``PRNGKey`` of its low 32
+    bits (which is all ``PRNGKey`` keeps without x64), each further 32 bits folded in, so that
+    seeds 2**32 apart give different episodes. ValueError for a negative seed."""
+    seed = int(seed)
+    if seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed}")
+    key = jax.random.PRNGKey(seed & 0xFFFFFFFF)
+    seed >>= 32
+    while seed:
+        key = jax.random.fold_in(key, seed & 0xFFFFFFFF)
+        seed >>= 32
+    return key
+
+
+def reset_row(core: XV15FunctionalEnv, key, params, start, metric_names) -> tuple:
+    """A new episode's (state, packed row): its observation, zero reward, not ended, the
+    task's metrics and its clock, packed as a step's row (:func:`pack`). A task whose metrics
+    read the model's step (``Task.uses_step_info``: XV15-Free-v0's flight-log columns) has
+    none before its first step: its columns are zeros here, which the shells leave out."""
+    obs, st = core.reset_env(key, params, start)
+    z = jnp.zeros((), obs.dtype)
+    metrics = {} if core.task.uses_step_info else core.task.metrics(st, params)
+    metrics = {m: metrics.get(m, z) for m in metric_names}
+    info = {"terminated": z, "truncated": z, "reason": z, **metrics}
+    return st, pack(obs, z, info, sim_time(st.sim), metric_names)
+
+
 def readout_of(values) -> Readout:
     """A ``display.Readout`` of the values of :func:`readout`."""
     v = np.asarray(values, dtype=np.float64)
@@ -105,9 +133,9 @@ class Programs:
     The aircraft is a constant of the programs; the rest of the ``EnvParams`` (the
     configuration: starts, SCAS, wind, limits, task parameters) comes in as one flat vector,
     so envs that differ only in their keywords' values run the same compiled programs.
-    ``reset(key, start, cfg) -> (flat, key, obs)``; ``step(flat, key, action, cfg) -> (flat,
-    key, out)`` with ``out`` = [obs..., reward, terminated, truncated, reason, metrics...,
-    time] as one float32 vector (one transfer to the host per step).
+    ``reset(key, start, cfg)`` and ``step(flat, key, action, cfg)`` each return ``(flat, key,
+    out)`` with ``out`` = [obs..., reward, terminated, truncated, reason, metrics..., time] as
+    one float32 vector (one transfer to the host per call).
     """
 
     def __init__(self, core: XV15FunctionalEnv, unravel_cfg):
@@ -130,8 +158,8 @@ class Programs:
 
         def reset(key, start, cfg):
             key, k = rng.split(key)
-            obs, st = core.reset_env(k, full(cfg), start)
-            return ravel_pytree(st)[0], key, obs
+            st, out = reset_row(core, k, full(cfg), start, self.metric_names)
+            return ravel_pytree(st)[0], key, out
 
         def step(flat, key, action, cfg):
             key, k = rng.split(key)
@@ -144,6 +172,9 @@ class Programs:
         self.step = jax.jit(step)
         self.readout = jax.jit(lambda flat, cfg: readout(self.unravel(flat), full(cfg)))
         self.trim = jax.jit(lambda flat: self.unravel(flat).trim)
+        self.hold = jax.jit(
+            lambda flat, cfg: core.task.hold_action(self.unravel(flat).trim, full(cfg))
+        )
 
         self.fail = jax.jit(
             lambda flat, failed: ravel_pytree(fail_engines(self.unravel(flat), failed))[0]
@@ -235,10 +266,28 @@ class XV15Env(gym.Env):
         self.observation_space = core.observation_space().to_gymnasium()
         self._n_obs = self.observation_space.shape[0]
         self._start_names = _start_names(env_id, kwargs)
+        self._kwargs = dict(kwargs)
         self._flat = None
         self._key = None
+        self._ended = None
         self._display = None
         self._window = None
+
+    def __getstate__(self) -> dict:
+        # Pickled without its compiled programs, display or window (remade on unpickling):
+        # the episode state and key as numpy arrays.
+        d = dict(self.__dict__, _c=None, _display=None, _window=None)
+        for k in ("_flat", "_key"):
+            if d[k] is not None:
+                d[k] = np.asarray(d[k])
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+        self._c = compiled(self.env_id, self._kwargs)
+        for k in ("_flat", "_key"):
+            if d[k] is not None:
+                setattr(self, k, jnp.asarray(d[k]))
 
     @property
     def start_names(self) -> list[str]:
@@ -249,7 +298,7 @@ class XV15Env(gym.Env):
         super().reset(seed=seed)
         if seed is not None or self._key is None:
             seed_ = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-            self._key = jax.random.PRNGKey(seed_)
+            self._key = key_of_seed(seed_)
         start = -1
         if options:
             bad = sorted(set(options) - {"start"})
@@ -260,29 +309,44 @@ class XV15Env(gym.Env):
                 if name not in self._start_names:
                     raise ValueError(f"start {name!r} is not one of {self._start_names}")
                 start = self._start_names.index(name)
-        self._flat, self._key, obs = self._c.reset(self._key, jnp.asarray(start, jnp.int32))
-        self._last = None
-        info = {"reason": "none", "time_s": 0.0}
+        self._flat, self._key, out = self._c.reset(self._key, jnp.asarray(start, jnp.int32))
+        obs, _, _, _, info = self._unpack(out, metrics=not self.task.uses_step_info)
+        self._ended = None
         if self.render_mode == "human":
             self.render()
-        return np.array(obs, dtype=np.float32), info
+        return obs, info
 
     def step(self, action):
         if self._flat is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended is not None:
+            # Gymnasium leaves a step after termination undefined: the wreck is not flown on.
+            obs, info = self._ended
+            gym.logger.warn(
+                "step() called after the episode terminated "
+                f"({info['reason']}): its last observation again, with reward 0; call reset()"
+            )
+            return obs.copy(), 0.0, True, False, dict(info)
         a = check_action(action, self.action_space.shape)
         self._flat, self._key, out = self._c.step(self._flat, self._key, a)
-        out = np.array(out)  # writable (a view of a JAX array is read-only)
-        n = self._n_obs
-        obs = out[:n]
-        reward, term, trunc, reason = out[n : n + 4]
-        # Python floats in one call (``tolist``), not one conversion per metric.
-        info = dict(zip(self._c.metric_names, out[n + 4 : -1].tolist(), strict=True))
-        info["reason"] = REASONS[int(reason)]
-        info["time_s"] = float(out[-1])
+        obs, reward, term, trunc, info = self._unpack(out)
+        if term:
+            self._ended = (obs.copy(), dict(info))
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), bool(term), bool(trunc), info
+        return obs, reward, term, trunc, info
+
+    def _unpack(self, out, metrics: bool = True):
+        """(obs, reward, terminated, truncated, info) of a packed row (:func:`pack`)."""
+        out = np.array(out)  # writable (a view of a JAX array is read-only)
+        n = self._n_obs
+        reward, term, trunc, reason = out[n : n + 4]
+        # Python floats in one call (``tolist``), not one conversion per metric.
+        values = out[n + 4 : -1].tolist() if metrics else []
+        info = dict(zip(self._c.metric_names if metrics else [], values, strict=True))
+        info["reason"] = REASONS[int(reason)]
+        info["time_s"] = round(float(out[-1]), 6)  # float32's clock, to the microsecond
+        return out[:n], float(reward), bool(term), bool(trunc), info
 
     @property
     def flat_state(self) -> jax.Array:
@@ -303,6 +367,14 @@ class XV15Env(gym.Env):
             raise RuntimeError("call reset() before reading the start's controls")
         c = self._c.programs.trim(self._flat)
         return {f.name: float(getattr(c, f.name)) for f in dataclasses.fields(c)}
+
+    def hold_action(self) -> np.ndarray:
+        """The action that holds the controls the episode started from: zeros for the tasks
+        whose actions move the controls from the trim; for XV15-Free-v0 the start's cockpit
+        (its trim, or on the ground the lever down), which its first observation shows."""
+        if self._flat is None:
+            raise RuntimeError("call reset() before reading the start's controls")
+        return np.array(self._c.programs.hold(self._flat, self._c.cfg), dtype=np.float32)
 
     def fail_engine(self, side: str) -> None:
         """Fail the ``"left"`` or ``"right"`` engine now (an instructor's input; it stays

@@ -162,6 +162,12 @@ class Task:
             collective=jnp.clip(t.collective + auth.lever * a[3], 0.0, 1.0),
         )
 
+    def hold_action(self, trim: Controls, params) -> Array:
+        """The action that holds the controls ``trim`` (the start's): the previous action of
+        an episode's first step, so its first observation shows the controls flown. Zeros
+        for the tasks whose actions move the controls from the trim."""
+        return jnp.zeros(self.action_layout.size, trim.long_stick.dtype)
+
     def control_obs(self, state, params) -> list[Array]:
         """The pilot's controls as the last action set them (positions in their travel)."""
         c = self.controls(state, state.last_action, params)
@@ -720,6 +726,23 @@ class FreeTask(Task):
             brake=jnp.clip(a[7], 0.0, 1.0).astype(f),
             scas=_half(a[8]),
         )
+
+    def hold_action(self, trim, params):
+        """The cockpit set where the start's controls are (the inverse of :meth:`controls`;
+        the nacelle switch centred)."""
+        return jnp.stack(
+            [
+                trim.long_stick,
+                trim.lat_stick,
+                trim.pedal,
+                trim.collective,
+                jnp.zeros_like(trim.long_stick),
+                trim.flap / params.aircraft.flap_settings[-1],
+                trim.gear,
+                trim.brake,
+                trim.scas,
+            ]
+        ).astype(trim.long_stick.dtype)
 
     def raw_observation(self, state, params):
         x = state.sim

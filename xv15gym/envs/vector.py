@@ -31,7 +31,8 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from xv15gym.envs.core import REASONS
-from xv15gym.envs.gym_env import check_action, compiled, pack, readout_of
+from xv15gym.envs.gym_env import check_action, compiled, key_of_seed, pack, readout_of
+from xv15gym.envs.gym_env import reset_row as packed_reset
 from xv15gym.model import rng
 from xv15gym.model.types import sim_time
 
@@ -55,9 +56,12 @@ class XV15VectorEnv(gym.vector.VectorEnv):
     Args:
         num_envs: number of aircraft.
         env_id: the task (``XV15-Helo-v0`` etc.).
-        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``.
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (or their
+            values, ``"NextStep"``, ``"SameStep"``).
         render_mode: None or ``"rgb_array"`` (the flight display of env 0).
-        **kwargs: the task's keywords, as for ``gym.make``.
+        **kwargs: the task's keywords, as for ``gym.make``; ``max_episode_steps`` (as
+            ``gym.make`` takes it) sets the episode's length in env steps instead of
+            ``episode_s``.
     """
 
     def __init__(
@@ -73,8 +77,24 @@ class XV15VectorEnv(gym.vector.VectorEnv):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.mode = _mode(autoreset_mode)
+        steps = kwargs.pop("max_episode_steps", None)
         self._c = compiled(env_id, kwargs)
+        if steps is not None:
+            # gym.make's time limit, which gym.make_vec passes on as a keyword: the same
+            # episode length as the task's own ``episode_s``.
+            if "episode_s" in kwargs:
+                raise ValueError("give max_episode_steps or episode_s, not both")
+            if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+                raise ValueError(f"max_episode_steps must be a positive integer, got {steps!r}")
+            kwargs = {**kwargs, "episode_s": steps * self._c.core.default_params.dt}
+            self._c = compiled(env_id, kwargs)
         core = self._c.core
+        if core.task.uses_step_info:
+            raise ValueError(
+                f"{env_id} is not batched: its info (the flight log's columns) reads each "
+                "model step, which the vector env's reset rows do not have; use gym.make "
+                "for it, or the functional core (xv15gym.make_env) under jax.vmap"
+            )
         self.core = core
         self.env_id = env_id
         self.num_envs = num_envs
@@ -113,10 +133,11 @@ class XV15VectorEnv(gym.vector.VectorEnv):
                 seeds = [int(s) for s in seed]
                 if len(seeds) != n:
                     raise ValueError(f"seed: {len(seeds)} seeds for {n} envs")
-            keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-        self._states, self._keys, obs = self._fns["reset"](keys)
+            keys = jnp.stack([key_of_seed(s) for s in seeds])
+        self._states, self._keys, rows = self._fns["reset"](keys)
         self._autoreset = jnp.zeros(n, bool)
-        return np.array(obs), {}
+        rows = np.array(rows)
+        return rows[:, : self._n_obs], self._info(rows[:, self._n_obs + 3 :])
 
     def step(self, actions):
         if self._states is None:
@@ -151,7 +172,7 @@ class XV15VectorEnv(gym.vector.VectorEnv):
         info = {"reason": np.asarray(REASONS, dtype=object)[cols[:, 0].astype(int)], "_reason": m}
         for j, name in enumerate(self.metric_names):
             info[name], info[f"_{name}"] = cols[:, 1 + j].astype(np.float64), m
-        info["time_s"], info["_time_s"] = cols[:, -1].astype(np.float64), m
+        info["time_s"], info["_time_s"] = np.round(cols[:, -1].astype(np.float64), 6), m
         return info
 
     def render(self):
@@ -194,18 +215,11 @@ def _make_batched(progs, same_step: bool, capacity) -> dict:
 
     core = progs.core
 
-    def reset_one(key, params):
-        key, k = rng.split(key)
-        obs, st = core.reset_env(k, params)
-        return st, key, obs
-
     def reset_row(key, params):
-        # A new episode's state, key and packed row (its observation, zero reward, not ended,
-        # its metrics and clock), as the step's rows are packed.
-        st, key, obs = reset_one(key, params)
-        z = jnp.zeros((), obs.dtype)
-        info = {"terminated": z, "truncated": z, "reason": z, **core.task.metrics(st, params)}
-        return st, key, pack_one(obs, z, info, sim_time(st.sim))
+        # A new episode's state, key and packed row, as the step's rows are packed.
+        key, k = rng.split(key)
+        st, row = packed_reset(core, k, params, -1, progs.metric_names)
+        return st, key, row
 
     def step_one(st, key, action, params):
         key, k = rng.split(key)
@@ -273,7 +287,7 @@ def _make_batched(progs, same_step: bool, capacity) -> dict:
         return st, keys_s, out, out, done & ~autoreset
 
     def reset(keys, cfg):
-        return jax.vmap(reset_one, in_axes=(0, None))(keys, progs.params_of(cfg))
+        return jax.vmap(reset_row, in_axes=(0, None))(keys, progs.params_of(cfg))
 
     return {
         "reset": jax.jit(reset),
