@@ -157,6 +157,8 @@ def test_train_contract_sb3_writes_policy_logs_checkpoints_and_curve(tmp_path, c
     assert (out / "checkpoints" / "final.zip").is_file()
     pol = MLPPolicy.load(out / "policy")
     assert pol.meta["trainer"].startswith("stable-baselines3")
+    # 8 envs of 128 steps: the mini-batch is the whole rollout of 1024, and recorded so.
+    assert pol.meta["hyperparameters"]["batch_size"] == 1024
     assert np.asarray(pol.act(jnp.zeros(17))).shape == (4,)
 
 

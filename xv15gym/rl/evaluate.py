@@ -9,9 +9,10 @@ policies and episodes of a ``lax.scan`` over steps), the policies inside it. The
   over the start" phase: its position, height and heading loops around the SCAS, flying the
   task's point (XV15-Helo-v0 only).
 
-Per episode: the return, the length, how it ended, and the task's metrics. A terminated
-episode's metrics are held at their last value for the rest of the time limit, so that
-"mean position error over the episode" counts a departure as what it is.
+Per episode: the return, the length, how it ended (:data:`ENDINGS`: the termination's reason,
+or "time limit" for an episode flown to it), and the task's metrics. A terminated episode's
+metrics are held at their last value for the rest of the time limit, so that "mean position
+error over the episode" counts a departure as what it is.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ from xv15gym.model.pytree import pytree_dataclass, replace
 from xv15gym.model.signals import SENSORS
 
 Array = jax.Array
+
+# How an evaluated episode ended, by its ``Flown.reasons`` code. The env's reason stays "none"
+# on a truncation; every episode here is flown to the time limit, so "none" is that limit.
+ENDINGS = ("time limit", *REASONS[1:])
 
 
 class Policy(Protocol):
@@ -167,7 +172,7 @@ class Flown:
 
     returns: Array
     lengths: Array
-    reasons: Array
+    reasons: Array  # REASON codes; 0 ("none"): not terminated, so ended by the time limit
     metric_means: dict
     metric_finals: dict
     traces: dict  # per step, the first few episodes' metrics (for the figure)
@@ -266,7 +271,6 @@ def summary(f: Flown, params: EnvParams) -> dict:
     (truncated, not terminated); for XV15-Helo-v0 also within 10 m and 10 deg of the point at
     the end."""
     n = len(f.returns)
-    counts = {REASONS[i]: int(np.sum(f.reasons == i)) for i in range(len(REASONS))}
     survived = f.reasons == REASON["none"]
     ok = survived.copy()
     if "position_error_m" in f.metric_finals:
@@ -283,13 +287,21 @@ def summary(f: Flown, params: EnvParams) -> dict:
         "crash_rate": float(
             np.mean((f.reasons == REASON["crash"]) | (f.reasons == REASON["ground contact"]))
         ),
-        "ended_by": {k: v for k, v in counts.items() if v},
+        "ended_by": ended_by(f.reasons),
         "mean_length_s": float(np.mean(f.lengths)) * params.dt,
     }
     for k, v in f.metric_means.items():
         out[f"mean_{k}"] = float(np.mean(v))
         out[f"p90_{k}"] = float(np.percentile(v, 90))
     return out
+
+
+def ended_by(reasons: np.ndarray) -> dict[str, int]:
+    """How many episodes ended each way (:data:`ENDINGS`, those that occur), from the episodes'
+    reason codes (``Flown.reasons``, shape (episodes,)): "time limit" counts the truncated."""
+    r = np.asarray(reasons)
+    counts = {name: int(np.sum(r == i)) for i, name in enumerate(ENDINGS)}
+    return {k: v for k, v in counts.items() if v}
 
 
 def markdown_table(results: dict[str, dict]) -> str:

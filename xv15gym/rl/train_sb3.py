@@ -36,7 +36,11 @@ def train_ppo(
     progress: bool = True,
 ) -> tuple[MLPPolicy, dict[str, Any]]:
     """Train SB3 PPO; write its logs and checkpoints under ``out``; return the policy and a
-    history (``env_steps``, ``mean_return`` per finished episode, ``train_s``)."""
+    history (``env_steps``, ``mean_return`` per finished episode, ``train_s``).
+
+    ``batch_size`` is the largest mini-batch: it is capped at the rollout of ``n_steps *
+    num_envs`` transitions (:func:`minibatch_size`), and the policy's record holds the size
+    used."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -56,11 +60,12 @@ def train_ppo(
         tb = str(out / "tensorboard")
     except ImportError:  # pragma: no cover - tensorboard comes with the rl extra
         tb = None
+    batch = minibatch_size(n_steps, num_envs, batch_size)
     model = PPO(
         "MlpPolicy",
         venv,
         n_steps=n_steps,
-        batch_size=batch_size,
+        batch_size=batch,
         n_epochs=n_epochs,
         learning_rate=learning_rate,
         gamma=gamma,
@@ -92,7 +97,7 @@ def train_ppo(
             "hyperparameters": {
                 "num_envs": num_envs,
                 "n_steps": n_steps,
-                "batch_size": batch_size,
+                "batch_size": batch,
                 "n_epochs": n_epochs,
                 "learning_rate": learning_rate,
                 "gamma": gamma,
@@ -111,6 +116,13 @@ def train_ppo(
     }
     venv.close()
     return policy, history
+
+
+def minibatch_size(n_steps: int, num_envs: int, batch_size: int = 2048) -> int:
+    """PPO's mini-batch: ``batch_size`` transitions, or the whole rollout of ``n_steps *
+    num_envs`` where that is smaller (SB3 warns of a mini-batch larger than its buffer). The
+    default 64 envs of 128 steps keep 2048, the shipped policy's recipe."""
+    return min(batch_size, n_steps * num_envs)
 
 
 def export_policy(model, venv, env_id: str, env_kwargs: dict, meta: dict) -> MLPPolicy:
