@@ -31,13 +31,12 @@ CORRIDOR = [
 ]
 
 
-def flap_for_nacelle(nacelle_deg: float) -> float:
-    """The flap setting (deg) of a nacelle angle, as :data:`CORRIDOR` sets it (TM-81244
-    operating text): 40 deg at 60 deg nacelle and above, 20 deg below, 0 in airplane mode.
-    The default of ``xv15 trim`` and ``xv15 linearize`` and of the envelope's sweeps."""
-    if nacelle_deg >= 60.0:
-        return 40.0
-    return 20.0 if nacelle_deg > 0.0 else 0.0
+def corridor_flap_deg(nacelle_deg: float) -> float:
+    """The flap setting (deg) of the :data:`CORRIDOR` nacelle angle nearest ``nacelle_deg``
+    (TM-81244 operating text: 40 deg at nacelle 90/75/60, 20 at 30, 0 at 0); halfway between
+    two, the larger flap. The default of ``xv15 trim`` and ``xv15 linearize``."""
+    dist = [(abs(n - nacelle_deg), -f) for n, f, _ in CORRIDOR]
+    return -min(dist)[1]
 
 
 COLUMNS = [

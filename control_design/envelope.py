@@ -35,7 +35,6 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from control_design.corridor import flap_for_nacelle
 from control_design.trim import (
     TrimCondition,
     Trimmer,
@@ -98,6 +97,15 @@ STALL_MARGIN_DEG = 1.0
 LOWER_STOP_MARGIN_DEG = 0.5
 # ... a control within this fraction of the end of its travel.
 TRAVEL_MARGIN = 0.02
+
+
+def flap_for_nacelle(nacelle_deg: float) -> float:
+    """The flap setting (deg) of a nacelle angle, as the corridor sweep sets it
+    (control_design/corridor.py, TM-81244 operating text): 40 deg at 60 deg nacelle and above,
+    20 deg below, 0 in airplane mode."""
+    if nacelle_deg >= 60.0:
+        return 40.0
+    return 20.0 if nacelle_deg > 0.0 else 0.0
 
 
 def read_published(path: Path = PUBLISHED_FILE) -> list[dict[str, Any]]:

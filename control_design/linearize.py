@@ -186,7 +186,9 @@ def mode_table(a: np.ndarray) -> list[dict]:
             s_ = sum(col[STATE_NAMES.index(n)] for n in names)
             if s_ > score:
                 best, score = g, s_
-        lam = w[k]
+        # A root within round-off of zero (heading, position) is neutral: zero, not a
+        # damping of -1 or 1 from the sign of its noise.
+        lam = w[k] if abs(w[k]) > 1e-9 * max(1.0, float(np.max(np.abs(w)))) else 0j
         wn = abs(lam)
         zeta = -lam.real / wn if wn > 0 else 1.0
         name = lag_name.get(k, best)

@@ -99,6 +99,15 @@ def test_a_condition_outside_the_domain_is_refused_in_one_line_before_any_solve(
     assert wall < FAST_S
 
 
+@pytest.mark.parametrize("command", ["trim", "linearize"])
+def test_a_climb_angle_in_hover_is_refused_not_ignored(no_work, capsys, command):
+    rc, out, err, wall = run([command, "--airspeed-kt", "0,40", "--gamma-deg", "10"], capsys)
+    assert rc == 2 and out == ""
+    line = one_line(err)
+    assert "--gamma-deg 10 deg needs airspeed: at --airspeed-kt 0" in line, line
+    assert wall < FAST_S
+
+
 def test_sim_refuses_an_altitude_outside_the_domain_before_the_trim(no_work, capsys, tmp_path):
     rc, _, err, wall = run(["sim", "--altitude-ft", "100000", "--out", str(tmp_path)], capsys)
     assert rc == 2 and "--altitude-ft 100,000 is outside the model's" in one_line(err)
@@ -193,6 +202,9 @@ def test_a_failed_trim_prints_strict_json_with_nulls_and_the_reason(monkeypatch,
         "airspeed_kt": 40.0,
         "nacelle_deg": 90.0,
         "flap_deg": 40.0,
+        "altitude_ft": 0.0,
+        "weight_lb": 13000.0,
+        "gamma_deg": 0.0,
         "pitch_deg": math.nan,
         "thrust_per_rotor_lb": [np.float64(math.nan), -math.inf],
         "components": {"wing": {"X_lb": np.float32(math.nan)}},

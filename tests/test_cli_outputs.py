@@ -490,7 +490,7 @@ def test_every_option_has_help_with_its_unit_and_default():
             seen += 1
     assert seen > 50
     trim_help = sub.choices["trim"].format_help()
-    for shown in ("--flap-deg DEG", "20 below", "--weight-lb LB", "--json"):
+    for shown in ("--flap-deg DEG", "halfway, the larger", "--weight-lb LB", "--json"):
         assert shown in " ".join(trim_help.split()), shown
 
 
@@ -498,7 +498,10 @@ def test_every_option_has_help_with_its_unit_and_default():
     "argv, flap_deg",
     [
         (["--nacelle-deg", "0"], 0.0),  # airplane mode: flaps up, not the hover's 40
+        (["--nacelle-deg", "5"], 0.0),  # nearest the corridor's 0 deg
+        (["--nacelle-deg", "15"], 20.0),  # halfway between 0 and 30: the larger flap
         (["--nacelle-deg", "30"], 20.0),
+        (["--nacelle-deg", "50"], 40.0),
         (["--nacelle-deg", "60"], 40.0),
         ([], 40.0),  # nacelle 90 by default
         (["--nacelle-deg", "0", "--flap-deg", "20"], 20.0),  # given: as given

@@ -227,9 +227,9 @@ def _condition_args(ap: argparse.ArgumentParser, list_does: str) -> None:
         type=_finite,
         default=None,
         metavar="DEG",
-        help="flap deflection, deg (the GTRS tables' settings: 0, 20, 40, 75); default: as "
-        "the corridor sweep sets it for the nacelle angle, 40 at 60 deg and above, 20 below, "
-        "0 at 0",
+        help="flap deflection, deg (the GTRS tables' settings: 0, 20, 40, 75); default: the "
+        "corridor sweep's setting at its nearest nacelle angle (40 deg at 90/75/60, 20 at 30, "
+        "0 at 0; halfway, the larger)",
     )
     g.add_argument(
         "--weight-lb",
@@ -280,9 +280,9 @@ def _flap_deg(args) -> float:
     """``--flap-deg``, or the corridor's flap setting for ``--nacelle-deg`` where not given."""
     if args.flap_deg is not None:
         return args.flap_deg
-    from control_design.corridor import flap_for_nacelle
+    from control_design.corridor import corridor_flap_deg
 
-    return flap_for_nacelle(args.nacelle_deg)
+    return corridor_flap_deg(args.nacelle_deg)
 
 
 def _conditions(args) -> list:
@@ -346,7 +346,11 @@ def cmd_trim(args) -> int:
         for s in recs:
             head = (
                 f"{s['airspeed_kt']:6.1f} kt nacelle {s['nacelle_deg']:4.0f} "
-                f"flap {s['flap_deg']:2.0f}: "
+                f"flap {s['flap_deg']:2.0f} {s['altitude_ft']:6,.0f} ft "
+                f"{s['weight_lb']:6,.0f} lb"
+                + (f" gamma {s['gamma_deg']:+.1f} deg" if s["gamma_deg"] else "")
+                + (f" turn {args.turn_rate_deg_s:g} deg/s" if args.turn_rate_deg_s else "")
+                + ": "
             )
             if not s["converged"]:
                 print(head + f"NOT CONVERGED ({s['reason']})")

@@ -374,6 +374,10 @@ def test_mode_table_names_every_mode(hover_linear):
     # The heading integrator and the fast rotor modes are recognised.
     zero = min(rows, key=lambda r: r["wn_rad_s"])
     assert "psi" in zero["mode"] or "heading" in zero["mode"]
+    # A root at round-off from zero is neutral, not damped -1 (unstable) by its noise's sign.
+    noisy = a.copy()
+    noisy[:, STATE_NAMES.index("psi")] += 1e-13
+    assert all(r["zeta"] >= 0.0 for r in mode_table(noisy) if r["wn_rad_s"] < 1e-9)
     assert all("flap" in r["mode"] for r in rows if abs(r["imag"]) > 30.0)
 
 

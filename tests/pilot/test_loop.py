@@ -44,7 +44,7 @@ def scripted(tmp_path_factory):
 
 def test_a_scripted_session_flies_in_real_time_and_logs_every_frame(scripted):
     summary, log, *_ = scripted
-    assert summary["frames"] == int(2.0 * RATE) and summary["ended"] == "quit"
+    assert summary["frames"] == int(2.0 * RATE) and summary["ended"] == "duration"
     assert summary["overruns"] <= 2  # a shared CI host may miss a slot; never more
     assert summary["frame_period_mean_ms"] == pytest.approx(1e3 / RATE, rel=0.05)
     for k in ("frame_compute_mean_ms", "frame_compute_p99_ms", "frame_compute_max_ms"):
@@ -231,7 +231,7 @@ def test_the_demo_pilot_flies_the_whole_mission_through_the_loop(tmp_path):
         log=tmp_path / "mission.csv",
     )
     summary = Session(opts).run()
-    assert summary["autopilot_phase"] == "landed" and summary["ended"] == "quit"
+    assert summary["autopilot_phase"] == "landed" and summary["ended"] == "duration"
     d = read_log(tmp_path / "mission.csv")
     air = np.flatnonzero(d["weight_on_wheels"] < 0.5)
     touchdown = air[-1] + 1

@@ -130,6 +130,14 @@ class Domain:
             msg = limit.problem(v, labels.get(name))
             if msg:
                 out.append(msg)
+        # A flight-path angle needs a flight path: at zero airspeed the trim would ignore it.
+        airspeed, gamma = values.get("airspeed"), values.get("gamma")
+        if airspeed is not None and gamma and abs(airspeed) < 0.1 * U.KT:
+            out.append(
+                f"{labels.get('gamma', 'gamma')} {math.degrees(gamma):g} deg needs airspeed: "
+                f"at {labels.get('airspeed', 'airspeed')} 0 the flight path has no direction "
+                "(a vertical climb is not a trim condition of this model)"
+            )
         return out
 
     def check(self, labels: Mapping[str, str] | None = None, **values: float | None) -> None:

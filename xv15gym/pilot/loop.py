@@ -480,6 +480,10 @@ class Session:
             self.close(ok)
         return self.summary(first_frame_s)
 
+    def _duration_reached(self) -> bool:
+        d = self.opts.duration_s
+        return d is not None and len(self.stats.compute) >= int(round(d * self.opts.rate_hz))
+
     def summary(self, first_frame_s: float | None = None) -> dict:
         """The session's statistics and outcome (``run``'s result)."""
         opts = self.opts
@@ -488,7 +492,7 @@ class Session:
             start=opts.start,
             autopilot=opts.autopilot,
             sim_time_s=None if self.info is None else self.info["time_s"],
-            ended=self.ended or "quit",
+            ended=self.ended or ("duration" if self._duration_reached() else "quit"),
             start_to_first_frame_s=first_frame_s,
             process_to_first_frame_s=(
                 None if first_frame_s is None else first_frame_s + self.process_age_s
