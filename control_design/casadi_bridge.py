@@ -440,7 +440,14 @@ def rootfinder(
     x = casadi.MX.sym("x", n)
     p = casadi.MX.sym("p", m)
     residual = casadi.Function(f"{name}_fn", [x, p], [callback(x, p)], ["x", "p"], ["r"])
-    opts: dict[str, Any] = {"abstol": abstol, "max_iter": max_iter, "error_on_fail": False}
+    # No evaluation warnings on stderr ("NaN detected" at every failed step of a search): a
+    # solve that ends on a non-finite residual says so in its result's message.
+    opts: dict[str, Any] = {
+        "abstol": abstol,
+        "max_iter": max_iter,
+        "error_on_fail": False,
+        "show_eval_warnings": False,
+    }
     if solver == "kinsol":
         # KINSOL prints a warning for every failed solve; the status is in the result instead.
         opts["disable_internal_warnings"] = True

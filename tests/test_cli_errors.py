@@ -224,6 +224,16 @@ def test_a_failed_trim_prints_strict_json_with_nulls_and_the_reason(monkeypatch,
     assert rc == 1 and "NOT CONVERGED (the trim did not converge" in out and err == ""
 
 
+def test_a_failed_trim_short_of_power_says_so(monkeypatch):
+    failed = SimpleNamespace(converged=False, message="", residual=2.1)
+    rec = {"converged": False, "power_shp": 2259.0, "power_available_shp": 2152.0}
+    monkeypatch.setattr(trim_mod, "summary", lambda params, r: dict(rec))
+    reason = cli._trim_record(None, failed)["reason"]
+    assert reason.endswith("the engines would give 2,259 shp, more than the 2,152 shp available")
+    rec["power_shp"] = 2000.0  # enough power: no such claim
+    assert "shp" not in cli._trim_record(None, failed)["reason"]
+
+
 @pytest.mark.usefixtures("x64")
 def test_a_real_trim_that_does_not_converge_prints_strict_json(trimmer, monkeypatch, capsys):
     """Airplane mode at 0 kt lies inside the domain and has no trim: the solver's NaNs come out

@@ -318,6 +318,13 @@ def _trim_record(params, r) -> dict:
         else f"the trim did not converge (solver: {r.message or 'no status'}, "
         f"residual {r.residual:.1e})"
     )
+    need, have = rec.get("power_shp"), rec.get("power_available_shp")
+    if not r.converged and all(isinstance(v, float) and math.isfinite(v) for v in (need, have)):
+        if need > have:  # the likely cause, as the solver's last point has it
+            rec["reason"] += (
+                f"; at the solver's last point the engines would give {need:,.0f} shp, more than "
+                f"the {have:,.0f} shp available"
+            )
     rec, nulled = sanitise(rec)
     if nulled:
         names = ", ".join(nulled[:5]) + (f" and {len(nulled) - 5} more" if len(nulled) > 5 else "")
@@ -438,9 +445,10 @@ def _trim_envelope(args, trimmer_class) -> int:
 
     out = writable_dir(args.out or ENVELOPE_OUT)
     progress().phase(SOLVER_PHASE)
-    with x64():
+    with x64():  # the float64 params and their power-required variant (a float64 product)
         params = load_params(dtype=jnp.float64)
-    required = trimmer_class(power_required_params(params))
+        lifted = power_required_params(params)
+    required = trimmer_class(lifted)
     one_engine = trimmer_class(params, engine_failed=(1.0, 0.0))
     res = run_envelope(params, required, one_engine, out)
     res["files"] = _finish(args, out, res["files"])
