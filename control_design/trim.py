@@ -298,7 +298,14 @@ class Trimmer:
         rn = sol.residual_norm  # the free-nacelle residual at y is the trim residual at pv2
         ok = bool(sol.converged and rn < 1e-6 and _plausible(y[:N_UNKNOWNS]))
         wall = time.perf_counter() - t0
-        return self._result(cond2, pv2, y[:N_UNKNOWNS], ok, rn, wall, sol.message)
+        r = self._result(cond2, pv2, y[:N_UNKNOWNS], ok, rn, wall, sol.message)
+        bounds = (lb[N_UNKNOWNS], ub[N_UNKNOWNS])
+        r.extra["nacelle_search_deg"] = [math.degrees(b) for b in bounds]
+        # At a bound the least power may lie beyond the search (or beyond the domain).
+        r.extra["nacelle_at_search_bound"] = bool(
+            min(abs(y[N_UNKNOWNS] - b) for b in bounds) < math.radians(1e-3)
+        )
+        return r
 
     def _continuation(self, pv: np.ndarray, r_fail):
         """Walk from hover at the same configuration to the requested speed (warm starts)."""
@@ -466,6 +473,10 @@ def summary(params: Params, r: TrimResult, aircraft: Params | None = None) -> di
         "components": comps,
         "solve_time_s": r.wall_s,
         "message": r.message,
+        # A free-nacelle trim's search window and whether it ended on its edge.
+        **{
+            k: r.extra[k] for k in ("nacelle_search_deg", "nacelle_at_search_bound") if k in r.extra
+        },
     }
 
 

@@ -176,10 +176,11 @@ def test_linearize_lists_every_mode_with_a_name(shared_trimmer, capsys):
     # Complex modes come in conjugate pairs.
     imag = sorted(m["imag"] for m in rec["modes"])
     assert imag == pytest.approx([-v for v in reversed(imag)], abs=1e-9)
-    # The text form prints one line per mode under a header.
+    # The text form prints one line per mode under its condition and a header.
     assert cli.main(["linearize", "--airspeed-kt", "0"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == n + 1 and "eigenvalue" in lines[0]
+    assert len(lines) == n + 2 and lines[0] == "0 kt, nacelle 90 deg, flap 40 deg"
+    assert "eigenvalue 1/s" in lines[1]
 
 
 @pytest.mark.slow

@@ -370,6 +370,12 @@ def cmd_trim(args) -> int:
                 f"power {s['power_shp']:6.0f} shp ({s['power_fraction_of_mcp']:.0%} of max. "
                 f"continuous), torque {s['torque_fraction']:.0%} of the limit, full lever "
                 f"{s['power_available_shp']:4.0f} shp ({s['binding_limit']} limited)"
+                + (
+                    "; the nacelle ended on the search's edge "
+                    f"({s['nacelle_search_deg'][0]:g}-{s['nacelle_search_deg'][1]:g} deg)"
+                    if s.get("nacelle_at_search_bound")
+                    else ""
+                )
             )
     return EXIT_OK if all(s["converged"] for s in recs) else EXIT_FAILED
 
@@ -504,21 +510,19 @@ def cmd_linearize(args) -> int:
         print(dumps(recs[0] if len(recs) == 1 else recs))
     else:
         for i, rec in enumerate(recs):
-            if len(recs) > 1:
-                c = rec["condition"]
-                print(
-                    ("\n" if i else "")
-                    + f"{c['airspeed_kt']:g} kt, nacelle {c['nacelle_deg']:g} deg, "
-                    f"flap {c['flap_deg']:g} deg"
-                    + ("" if rec["converged"] else f": NOT CONVERGED ({rec['reason']})")
-                )
+            c = rec["condition"]  # each model under its condition, one or several
+            print(
+                ("\n" if i else "") + f"{c['airspeed_kt']:g} kt, nacelle {c['nacelle_deg']:g} deg, "
+                f"flap {c['flap_deg']:g} deg"
+                + ("" if rec["converged"] else f": NOT CONVERGED ({rec['reason']})")
+            )
             if rec["converged"]:
                 _print_modes(rec["modes"])
     return EXIT_OK if all(rec["converged"] for rec in recs) else EXIT_FAILED
 
 
 def _print_modes(rows: list[dict]) -> None:
-    print(f"{'eigenvalue':>26}  {'wn rad/s':>9} {'zeta':>7}  mode")
+    print(f"{'eigenvalue 1/s':>26}  {'wn rad/s':>9} {'zeta':>7}  mode")
     for m in rows:
         ev = complex(m["real"], m["imag"])
         print(
@@ -1212,7 +1216,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--free-nacelle",
         action="store_true",
-        help="nacelle angle as an unknown: IPOPT minimises engine power (start: --nacelle-deg)",
+        help="nacelle angle as an unknown: IPOPT minimises engine power within 15 deg of "
+        "--nacelle-deg (the record says when it ends on that window's edge)",
     )
     t.add_argument(
         "--out",
@@ -1478,7 +1483,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--autopilot",
         choices=["demo"],
         default=None,
-        help="a scripted pilot instead of a person: demo, the demo flight's",
+        help="a scripted pilot instead of a person: demo, the demo flight's pilot (take-off, "
+        "conversion, cruise, the turn back, reconversion, landing)",
     )
     _flightgear_args(pl)
     pl.add_argument(
@@ -1530,9 +1536,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--print-fgfs", action="store_true", help="print the FlightGear command line and exit"
     )
     pl.add_argument(
-        "--stats", action="store_true", help="print the frame statistics on stderr at the end"
+        "--stats",
+        action="store_true",
+        help="print the frame statistics at the end: on stderr, or with --json in its summary",
     )
-    json_flag(pl, "the summary on one line, the last of stdout")
+    json_flag(pl, "the session's summary, on one line,")
     pl.set_defaults(func=cmd_play)
 
     rp = command(
@@ -1552,7 +1560,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--fast", action="store_true", help="rows back to back, not paced")
     _flightgear_args(rp)
     rp.add_argument("--stats", action="store_true", help="print the frame statistics on stderr")
-    json_flag(rp, "the summary on one line, the last of stdout")
+    json_flag(rp, "the replay's summary, on one line,")
     rp.set_defaults(func=cmd_replay)
     return ap
 

@@ -422,6 +422,11 @@ def test_free_nacelle_trim_lowers_power(trimmer):
     assert free.converged and free.residual < 1e-6
     assert s["power_shp"] <= square["power_shp"] + 1.0
     assert 45.0 - 1e-6 <= s["nacelle_deg"] <= 75.0 + 1e-6
+    # The record gives the search's window and says when the nacelle ended on its edge.
+    assert s["nacelle_search_deg"] == pytest.approx([45.0, 75.0])
+    edge = min(abs(s["nacelle_deg"] - b) for b in (45.0, 75.0)) < 1e-3
+    assert s["nacelle_at_search_bound"] is edge
+    assert "nacelle_search_deg" not in square
 
 
 def test_linearisation_uses_the_trims_weight(trimmer):
