@@ -243,7 +243,8 @@ def _condition_args(ap: argparse.ArgumentParser, list_does: str) -> None:
         type=_finite,
         default=0.0,
         metavar="FT",
-        help="pressure altitude above the flat-earth origin, ft",
+        help="height above the flat-earth origin, ft: 0 is its field elevation (Moffett "
+        "Field, pressure altitude 32 ft; xv15.toml origin_altitude_ft)",
     )
     g.add_argument(
         "--gamma-deg",
