@@ -411,6 +411,29 @@ def test_statespace_has_named_signals(hover_linear):
         assert sys.C[i, STATE_NAMES.index(name)] == 1.0 and np.abs(sys.C[i]).sum() == 1.0
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="the trim holds the velocity north, so a turn slips by about phi x theta (2.3 deg "
+    "here); a zero-sideslip formulation (tried 2026-12-24) moves the gain design's turn-hold "
+    "and several SCAS gains, not yet understood",
+)
+def test_a_turn_trim_is_coordinated(trimmer):
+    """A standard-rate-and-a-half turn (4.5 deg/s) in airplane mode at 180 KCAS: no sideslip,
+    and the bank of a coordinated turn, tan(phi) = V omega / g, to within what the pitch
+    attitude and the rotors' side forces move it (0.5 deg)."""
+    omega = math.radians(4.5)
+    cond = TrimCondition(
+        airspeed=180 * U.KT, nacelle=0.0, flap=0.0, altitude=1500 * U.FT, turn_rate=omega
+    )
+    r = trimmer.trim(cond)
+    s = summary(trimmer.params, r)
+    assert r.converged
+    assert abs(s["beta_deg"]) < 0.02
+    v = s["true_airspeed_kt"] * U.KT
+    assert s["roll_deg"] == pytest.approx(math.degrees(math.atan(v * omega / U.G0)), abs=0.5)
+    assert s["alpha_deg"] > 0.0 and s["pitch_deg"] > 0.0
+
+
 @pytest.mark.slow
 def test_free_nacelle_trim_lowers_power(trimmer):
     """Nacelle angle as an unknown (IPOPT, least engine power) never needs more power than the
