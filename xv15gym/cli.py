@@ -462,8 +462,7 @@ def _trim_envelope(args, trimmer_class) -> int:
     if args.json:
         print(dumps(res))
     else:
-        print("\n".join(text_table(res)))
-        print(f"files: {', '.join(res['files'])}")
+        print("\n".join(text_table(res)))  # the files: as for xv15 evaluate
     return EXIT_OK if res["complete"] else EXIT_FAILED
 
 
@@ -926,8 +925,7 @@ def cmd_evaluate(args) -> int:
     if args.json:
         print(dumps(rec))
     else:
-        print(table)
-        print("files: " + ", ".join(files))
+        print(table)  # the files: the closing progress line on stderr, or --json's record
     return EXIT_OK
 
 
@@ -1102,7 +1100,8 @@ def cmd_play(args) -> int:
         raise UsageError(str(exc)) from None
     summary = session.run()
     _play_stats(args, summary)
-    return EXIT_OK if summary["ended"] in ("quit", "time limit", "none") else EXIT_FAILED
+    ok = summary["ended"] in ("quit", "duration", "time limit", "none")
+    return EXIT_OK if ok else EXIT_FAILED
 
 
 def cmd_replay(args) -> int:

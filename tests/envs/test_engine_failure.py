@@ -23,8 +23,10 @@ def _engines(env):
 
 def _fly(env, seconds):
     zero = np.zeros(env.action_space.shape, np.float32)
+    info = None
     for _ in range(int(round(seconds / 0.02))):
-        env.step(zero)
+        info = env.step(zero)[4]
+    return info
 
 
 def test_an_engine_fails_at_its_time_and_the_other_drives_both_rotors():
@@ -32,12 +34,14 @@ def test_an_engine_fails_at_its_time_and_the_other_drives_both_rotors():
     env.reset(seed=0)
     p0, rpm0, h0 = _engines(env)
     assert env.unwrapped.engines_failed == (False, False)
-    _fly(env, 0.96)
+    info = _fly(env, 0.96)
     p1, _, h1 = _engines(env)
     assert p1 == pytest.approx(p0, rel=0.02)  # both still running
-    _fly(env, 3.0)
+    assert (info["engine_failed_left"], info["engine_failed_right"]) == (0.0, 0.0)
+    info = _fly(env, 3.0)
     p2, rpm2, h2 = _engines(env)
     assert env.unwrapped.engines_failed == (True, False)
+    assert (info["engine_failed_left"], info["engine_failed_right"]) == (1.0, 0.0)  # in info
     assert p2[0] < 0.01 * p0[0]  # run down
     # The lever held, the live engine gives what it gave; the governor holds the rotor speed
     # on one shaft for both rotors by taking collective off, and the aircraft sinks.

@@ -101,6 +101,18 @@ def test_reset_info_has_the_step_infos_keys_and_a_vector_resets_too():
     np.testing.assert_allclose(vinfo["position_error_m"][0], info0["position_error_m"], 1e-5)
 
 
+def test_the_hover_tasks_ground_speed_is_horizontal():
+    from xv15gym.model.frames import dcm_ned_from_body
+
+    core = compiled("XV15-Helo-v0", {}).core
+    params = core.default_params
+    _, st = core.reset_env(jax.random.PRNGKey(0), params)
+    down = jnp.asarray([1.0, 2.0, 8.0], st.sim.vel_body.dtype)  # m/s north, east, down
+    sim = replace(st.sim, vel_body=dcm_ned_from_body(st.sim.quat).T @ down)
+    m = core.task.metrics(replace(st, sim=sim), params)
+    assert float(m["ground_speed_m_s"]) == pytest.approx(np.hypot(1.0, 2.0), rel=1e-5)
+
+
 def test_a_step_after_termination_repeats_the_end_with_a_warning():
     env = gym.make("XV15-Helo-v0")
     env.reset(seed=0)

@@ -125,7 +125,7 @@ def test_jax_native_ppo_trains_and_exports_a_policy():
             num_envs=64,
             num_steps=16,
             num_minibatches=4,
-            eval_every=64 * 16,
+            eval_every=64 * 8,  # half an iteration: one per iteration, not an overshoot
             eval_episodes=4,
             progress=lambda s, r, n: seen.append(s),
         )

@@ -155,6 +155,15 @@ def _hold(dead: Array, x: State, xn: State) -> State:
     return unravel(jnp.where(dead, fx, ravel_pytree(xn)[0]))
 
 
+# Every task's ``info`` on the engines (:func:`engine_metrics`).
+ENGINE_INFO = ("engine_failed_left", "engine_failed_right")
+
+
+def engine_metrics(state: EnvState) -> dict:
+    """Every task's ``info`` on the engines: 1 once the left (right) engine has failed."""
+    return dict(zip(ENGINE_INFO, state.atmosphere.engine_failed, strict=True))
+
+
 def fail_engines(state: EnvState, failed: Array) -> EnvState:
     """``state`` with the engines of ``failed`` (left, right; 1 failed) failed as well, latched:
     an engine once failed stays failed to the episode's end."""
@@ -359,6 +368,7 @@ class XV15FunctionalEnv:
             "truncated": truncated,
             "reason": reason,
             "discount": 1.0 - terminated.astype(dt),
+            **engine_metrics(new),
             **self.task.metrics(new, params, last),
         }
         return obs, new, reward, terminated | truncated, info

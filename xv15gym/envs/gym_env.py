@@ -22,7 +22,14 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from xv15gym.display import Readout
-from xv15gym.envs.core import REASONS, EnvParams, EnvState, XV15FunctionalEnv, fail_engines
+from xv15gym.envs.core import (
+    REASONS,
+    EnvParams,
+    EnvState,
+    XV15FunctionalEnv,
+    engine_metrics,
+    fail_engines,
+)
 from xv15gym.envs.envelope import corridor_band
 from xv15gym.envs.make import ENGINE_FAILURES, make_env
 from xv15gym.model import rng
@@ -112,7 +119,8 @@ def reset_row(core: XV15FunctionalEnv, key, params, start, metric_names) -> tupl
     none before its first step: its columns are zeros here, which the shells leave out."""
     obs, st = core.reset_env(key, params, start)
     z = jnp.zeros((), obs.dtype)
-    metrics = {} if core.task.uses_step_info else core.task.metrics(st, params)
+    metrics = engine_metrics(st)
+    metrics |= {} if core.task.uses_step_info else core.task.metrics(st, params)
     metrics = {m: metrics.get(m, z) for m in metric_names}
     info = {"terminated": z, "truncated": z, "reason": z, **metrics}
     return st, pack(obs, z, info, sim_time(st.sim), metric_names)

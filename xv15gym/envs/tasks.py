@@ -323,7 +323,7 @@ class HoverTask(Task):
         return {
             "position_error_m": jnp.sqrt(jnp.sum(e_h**2)),
             "heading_error_deg": jnp.degrees(jnp.abs(hdg)),
-            "ground_speed_m_s": jnp.sqrt(jnp.sum(v**2)),
+            "ground_speed_m_s": jnp.sqrt(v[0] ** 2 + v[1] ** 2),  # horizontal, as the name says
         }
 
 
@@ -831,9 +831,7 @@ class FreeTask(Task):
                 x.gear.dtype
             ),
             crash_code=x.crash,
-            engine_failed_left=state.atmosphere.engine_failed[0],
-            engine_failed_right=state.atmosphere.engine_failed[1],
-        )
+        )  # engine_failed_left / _right: every task's info has them (core.engine_metrics)
         warn, margin = stall_warning(
             params.limits,
             o.alpha,

@@ -25,7 +25,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xv15gym.envs.core import REASON, REASONS, EnvParams, EnvState, XV15FunctionalEnv
+from xv15gym.envs.core import (
+    ENGINE_INFO,
+    REASON,
+    REASONS,
+    EnvParams,
+    EnvState,
+    XV15FunctionalEnv,
+)
 from xv15gym.io import progress
 from xv15gym.model import rng
 from xv15gym.model.pytree import pytree_dataclass, replace
@@ -213,7 +220,8 @@ def evaluate_all(
     _, _, _, _, info0 = jax.eval_shape(
         env.step_env, jax.random.PRNGKey(0), st0, jnp.zeros(env.num_actions), params
     )
-    names = sorted(k for k in info0 if k not in ("terminated", "truncated", "reason", "discount"))
+    skip = ("terminated", "truncated", "reason", "discount", *ENGINE_INFO)  # flags, not metrics
+    names = sorted(k for k in info0 if k not in skip)
 
     def episode(which, key):
         k_reset, k_pol, k_run = rng.split(key, 3)

@@ -80,6 +80,8 @@ def train_ppo(
     aircraft, which step faster but learn less per step (``docs/training.md``).
 
     Args:
+        eval_every: env steps between evaluations, at least one iteration (``num_envs *
+            num_steps``); the run's steps are ``total_timesteps`` rounded up to iterations.
         progress: None, or a callable ``(env_steps, mean_return, mean_length_steps)`` called
             at every evaluation from inside the jitted program.
 
@@ -88,6 +90,10 @@ def train_ppo(
         (one entry per evaluation), ``compile_s``, ``train_s``, ``env_steps_per_s``.
     """
     rejax, rejax_evaluate = _rejax()
+    # rejax trains in whole iterations between evaluations: with evaluations more often than
+    # one iteration, each would round up to one and the run would overshoot its budget (20
+    # evaluations of 20,000 steps on 64 aircraft ran 40,960). At most one per iteration.
+    eval_every = max(eval_every, num_envs * num_steps)
     kw = dict(env_kwargs or {})
     env = make_env(env_id, **kw)
     params = env.default_params
