@@ -429,6 +429,7 @@ def summary(params: Params, r: TrimResult, aircraft: Params | None = None) -> di
         "flap_deg": math.degrees(r.condition.flap),
         "altitude_ft": r.condition.altitude / U.FT,
         "gamma_deg": math.degrees(r.condition.gamma),
+        "turn_rate_deg_s": math.degrees(r.condition.turn_rate),
         "weight_lb": trim_mass(p, r.condition) * U.G0 / U.LBF,
         "pitch_deg": math.degrees(float(o.euler[1])),
         "roll_deg": math.degrees(float(o.euler[0])),

@@ -357,7 +357,7 @@ def cmd_trim(args) -> int:
                 f"flap {s['flap_deg']:2.0f} {s['altitude_ft']:6,.0f} ft "
                 f"{s['weight_lb']:6,.0f} lb"
                 + (f" gamma {s['gamma_deg']:+.1f} deg" if s["gamma_deg"] else "")
-                + (f" turn {args.turn_rate_deg_s:g} deg/s" if args.turn_rate_deg_s else "")
+                + (f" turn {s['turn_rate_deg_s']:g} deg/s" if s["turn_rate_deg_s"] else "")
                 + ": "
             )
             if not s["converged"]:
@@ -462,7 +462,7 @@ def _trim_envelope(args, trimmer_class) -> int:
     if args.json:
         print(dumps(res))
     else:
-        print("\n".join(text_table(res)))  # the files: as for xv15 evaluate
+        print("\n".join(text_table(res)))
     return EXIT_OK if res["complete"] else EXIT_FAILED
 
 
@@ -925,7 +925,7 @@ def cmd_evaluate(args) -> int:
     if args.json:
         print(dumps(rec))
     else:
-        print(table)  # the files: the closing progress line on stderr, or --json's record
+        print(table)  # the files: in the closing progress line on stderr, and in --json's
     return EXIT_OK
 
 

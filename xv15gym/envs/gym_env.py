@@ -350,8 +350,8 @@ class XV15Env(gym.Env):
         n = self._n_obs
         reward, term, trunc, reason = out[n : n + 4]
         # Python floats in one call (``tolist``), not one conversion per metric.
-        values = out[n + 4 : -1].tolist() if metrics else []
-        info = dict(zip(self._c.metric_names if metrics else [], values, strict=True))
+        names = self._c.metric_names
+        info = dict(zip(names, out[n + 4 : -1].tolist(), strict=True)) if metrics else {}
         info["reason"] = REASONS[int(reason)]
         info["time_s"] = round(float(out[-1]), 6)  # float32's clock, to the microsecond
         return out[:n], float(reward), bool(term), bool(trunc), info

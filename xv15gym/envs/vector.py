@@ -249,9 +249,9 @@ def _make_batched(progs, same_step: bool, capacity) -> dict:
 
         def sparse(carry):
             idx = jnp.nonzero(mask, size=k, fill_value=n)[0]  # n: no env (dropped below)
-            rows = carry[2][jnp.minimum(idx, n - 1)]
-            new = jax.vmap(reset_row, in_axes=(0, None))(keys_from[jnp.minimum(idx, n - 1)], params)
-            new = (*new[:2], keep(new[2], rows))
+            read = jnp.minimum(idx, n - 1)  # the filler's reads land on a real env, unused
+            new = jax.vmap(reset_row, in_axes=(0, None))(keys_from[read], params)
+            new = (*new[:2], keep(new[2], carry[2][read]))
             return jax.tree_util.tree_map(lambda u, v: u.at[idx].set(v, mode="drop"), carry, new)
 
         def dense(carry):

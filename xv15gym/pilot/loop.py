@@ -446,7 +446,7 @@ class Session:
         wall clock; returns the session's summary (the statistics among it)."""
         opts = self.opts
         self.reset()
-        n_max = None if opts.duration_s is None else int(round(opts.duration_s * opts.rate_hz))
+        n_max = self._frames_max()
         pacer = None
         first_frame_s = None
         ok = True
@@ -480,9 +480,14 @@ class Session:
             self.close(ok)
         return self.summary(first_frame_s)
 
-    def _duration_reached(self) -> bool:
+    def _frames_max(self) -> int | None:
+        """The session's frames by ``duration_s`` (None: until quit)."""
         d = self.opts.duration_s
-        return d is not None and len(self.stats.compute) >= int(round(d * self.opts.rate_hz))
+        return None if d is None else int(round(d * self.opts.rate_hz))
+
+    def _duration_reached(self) -> bool:
+        n_max = self._frames_max()
+        return n_max is not None and len(self.stats.compute) >= n_max
 
     def summary(self, first_frame_s: float | None = None) -> dict:
         """The session's statistics and outcome (``run``'s result)."""
